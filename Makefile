@@ -1,0 +1,26 @@
+# Set-up and the two commands the README promises. Everything lives in a project-local virtualenv.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install run test bench clean
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q torch==2.13.0        # the CPU wheel; a looser pin pulls a multi-GB CUDA build
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: install                                      ## one short episode on the embedded default (lift_brick)
+	$(VENV)/bin/esk run $(ARGS)
+
+test: install                                     ## the whole test suite
+	$(PY) -m pytest -q $(ARGS)
+
+bench: install                                    ## benchmarks (figures, not pass/fail)
+	$(PY) benchmarks/engine_overhead.py
+
+clean:
+	rm -rf $(VENV) outputs multirun .pytest_cache

@@ -1,0 +1,2 @@
+name: toy_expert
+horizon: 8

@@ -1,0 +1,43 @@
+# The primary config of every `esk` verb. Groups: loop, task, env, scheduler, actor, verifier, planner,
+# ablation (and +experiment presets). Override any key on the command line: `esk run task=place_brick run.episodes=5`.
+defaults:
+  - loop: default
+  - task: lift_brick
+  - env: dm_control
+  - scheduler: rule
+  - actor: expert
+  - verifier: oracle
+  - planner: template
+  - ablation: full
+  - _self_
+
+seed: 0            # episode i uses seed + i
+faults: []         # fault injection, e.g. [{kind: nan_chunk, at_chunk: 2}] (see engine/faults.py)
+
+run:
+  episodes: 1
+  progress: null   # rich live display; null: only when stdout is a terminal
+  resume: true     # a rerun in the same run dir skips episodes it already has
+  trace:
+    enabled: true
+    values: true   # store artifact values (observations, chunks) for training, not only summaries
+    inline_max: 256
+
+graph:
+  format: mermaid  # mermaid | dot | svg | png | json
+  out: null
+  overlay: null    # a run or sweep dir: label transitions with visit counts from its traces
+
+hydra:
+  job:
+    name: esk
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  help:
+    app_name: esk
+    header: "esk — EmbodiedSkills: a guarded, YAML-declared agent loop over low-level policies"
+    footer: "Docs: README.md. Exit codes: 0 ok, 1 failure, 2 invalid config or override."

@@ -1,0 +1,7 @@
+# dm_control manipulation (Jaco arm + hand). Features observations by default.
+name: dm_control
+vision: false         # add camera images (front_close) to observations
+image_size: 84
+render_quality: fast  # fast: no shadows, reflections or multisampling (~10x cheaper); default: dm_control's
+cameras: [front_close]
+prop_features: true

@@ -1,0 +1,2 @@
+# The task's plan template is the plan.
+name: template

@@ -1,0 +1,3 @@
+# Subgoal completion read from physics (privileged state).
+name: oracle
+max_chunks: 12

@@ -1,0 +1,129 @@
+"""``esk VERB [hydra overrides]`` — every verb is a Hydra app (``--cfg job``, ``--help``, ``-m`` work).
+
+- ``esk check``: compose, validate, compile; print the contract table. Exit 0, or 2 with one line.
+- ``esk graph graph.format=mermaid|dot|svg|png|json graph.out=PATH [graph.overlay=RUN_OR_SWEEP_DIR]``
+- ``esk run [run.episodes=N] [seed=S] [task=NAME] …``: episodes into the Hydra run dir.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
+
+from engine.config import Validated, validate_config
+from engine.errors import EskError, did_you_mean
+from engine.hydra_errors import EXIT_CONFIG, die, install
+from engine.plugins import load_all
+
+CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}
+#: check and graph write nothing into a run dir
+_QUIET = ["hydra.run.dir=.", "hydra.output_subdir=null", "hydra/job_logging=none", "hydra/hydra_logging=none"]
+
+USAGE = """usage: esk VERB [overrides...]
+
+verbs:
+  check   compose, validate and compile the config; print the skill contracts
+  graph   export the compiled phase machine (graph.format=mermaid|dot|svg|png|json graph.out=PATH)
+  run     run run.episodes episodes (episode i uses seed+i) into a Hydra run dir
+
+Every verb is a Hydra app: `esk run --help`, `esk run --cfg job`, `esk run -m task=a,b seed=0,1`.
+"""
+
+
+def resolve(cfg: DictConfig) -> tuple[Validated, dict[str, Any]]:
+    """The composed config as a resolved dict, validated end to end."""
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(resolved, dict)  # a primary config is always a mapping
+    return validate_config(resolved), resolved
+
+
+@hydra.main(**CONFIG)
+def check_app(cfg: DictConfig) -> None:
+    """``esk check``."""
+    from engine.tables import contract_tables
+
+    t0 = time.perf_counter()
+    v, _ = resolve(cfg)
+    ms = (time.perf_counter() - t0) * 1000
+    console = Console()
+    for table in contract_tables(v.compiled):
+        console.print(table)
+    c = v.compiled
+    console.print(
+        f"[green]ok[/]: loop '{c.spec.name}' — {len(c.order)} phases, {len(c.skills)} skills, {len(c.routes)} routes, "
+        f"{len(c.edges)} transitions; task '{v.app.task.get('name', '?')}' on env '{v.app.env.name}'; validated and compiled in {ms:.0f} ms"
+    )
+
+
+@hydra.main(**CONFIG)
+def graph_app(cfg: DictConfig) -> None:
+    """``esk graph``."""
+    from engine import graph as g
+
+    v, _ = resolve(cfg)
+    spec = v.app.graph
+    overlay = g.overlay_from_traces(g.find_traces(spec.overlay)) if spec.overlay else None
+    fmt = spec.format.value
+    if fmt in ("svg", "png"):
+        out = Path(spec.out or f"graph.{fmt}")
+        g.render(g.to_dot(v.compiled, overlay), out, fmt)
+        print(f"wrote {out}")
+        return
+    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay)
+    if spec.out:
+        Path(spec.out).write_text(text, encoding="utf-8")
+        print(f"wrote {spec.out}")
+    else:
+        sys.stdout.write(text)
+
+
+@hydra.main(**CONFIG)
+def run_app(cfg: DictConfig) -> float:
+    """``esk run``."""
+    from engine.progress import RunProgress, summary_table
+    from engine.runner import run_episodes
+
+    v, resolved = resolve(cfg)
+    out = Path(HydraConfig.get().runtime.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(resolved)), encoding="utf-8")
+    console = Console()
+    live = v.app.run.progress if v.app.run.progress is not None else console.is_terminal
+    n = v.app.run.episodes
+    console.print(f"esk run: task [bold]{v.app.task.get('name')}[/] ({v.app.env.name}), {n} episode(s) from seed {v.app.seed}, ablation {v.app.ablation.get('name', 'full')} → {out}")
+    with RunProgress(n, console, live) as progress:
+        summary = run_episodes(v, resolved, out, observers=[progress], on_episode=progress.episode_done)
+    console.print(summary_table(summary))
+    console.print(f"summary: {out / 'summary.json'}")
+    return float(summary["success_rate"])
+
+
+VERBS = {"check": check_app, "graph": graph_app, "run": run_app}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help", "help"):
+        sys.stdout.write(USAGE)
+        sys.exit(0 if args else EXIT_CONFIG)
+    verb, rest = args[0], args[1:]
+    if verb not in VERBS:
+        hint = did_you_mean(verb, VERBS)
+        die(EXIT_CONFIG, f"esk: unknown verb '{verb}'{'; ' + hint if hint else ''}; verbs: {', '.join(VERBS)}")
+    install()
+    try:
+        load_all()
+    except EskError as e:
+        die(EXIT_CONFIG, f"esk: config error: {e}")
+    quiet = _QUIET if verb in ("check", "graph") else []
+    sys.argv = [f"esk-{verb}", *quiet, *rest]
+    VERBS[verb]()
+

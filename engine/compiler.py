@@ -1,0 +1,343 @@
+"""Compile a validated :class:`~engine.spec.LoopSpec` into a frozen :class:`~engine.compiled.CompiledLoop`.
+
+Every static check raises :class:`~engine.errors.ConfigError` naming the config key path and what to do:
+unknown names (with "did you mean"), a read no skill produces, exit evidence the phase cannot produce,
+routes to unknown phases, unreachable phases, no way to finish, ``depends_on`` cycles, and loop cycles that
+no budget bounds.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Iterable, Mapping
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from engine.artifacts import ArtifactDag
+from engine.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
+from engine.errors import ConfigError, unknown_name
+from engine.registry import EFFECTS, PREDICATES, SKILLS
+from engine.spec import AUTO, FINISH, TERMINALS, LoopSpec, PayloadField, Requirement, SkillSpec
+
+_PY_TYPES = {"int": int, "float": float, "str": str, "bool": bool}
+
+
+def compile_loop(spec: LoopSpec, path: str = "loop") -> CompiledLoop:
+    """Run every static check on ``spec`` and build the frozen loop."""
+    dag = _compile_dag(spec, path)
+    order = tuple(spec.phases)
+    if not order:
+        raise ConfigError(f"{path}.phases", "the loop declares no phase", hint="declare at least one phase")
+    start = spec.start or order[0]
+    _known(start, order, f"{path}.start", "phase")
+    if "steps" not in spec.budgets:
+        raise ConfigError(f"{path}.budgets", "no 'steps' budget", hint="add budgets.steps: the decisions allowed per episode")
+    routes = {n: _compile_route(spec, n, f"{path}.routes.{n}") for n in spec.routes}
+    skills = {n: _compile_skill(spec, n, s, f"{path}.skills.{n}") for n, s in spec.skills.items()}
+    finish_from = order if spec.finish.from_ == "all" else tuple(_as_list(spec.finish.from_))
+    for i, p in enumerate(finish_from):
+        _known(p, order, f"{path}.finish.from[{i}]", "phase")
+    phases = {n: _compile_phase(spec, n, order, skills, n in finish_from, f"{path}.phases.{n}") for n in order}
+    finish_requires = tuple(_check(r, spec, f"{path}.finish.requires[{i}]") for i, r in enumerate(spec.finish.requires))
+    _check_producers(spec, phases, skills, path)
+    edges = _edges(spec, phases, skills, routes)
+    _check_reachable(start, order, edges, path)
+    _check_bounded(edges, path)
+    return CompiledLoop(spec, order, start, phases, skills, routes, edges, dag, dict(spec.budgets), finish_requires)
+
+
+# ---------------------------------------------------------------- artifacts
+
+
+def _compile_dag(spec: LoopSpec, path: str) -> ArtifactDag:
+    kinds = list(spec.artifacts)
+    for kind, art in spec.artifacts.items():
+        for i, dep in enumerate(art.depends_on):
+            _known(dep, kinds, f"{path}.artifacts.{kind}.depends_on[{i}]", "artifact kind")
+    cycle = _find_cycle({k: a.depends_on for k, a in spec.artifacts.items()})
+    if cycle:
+        chain = " -> ".join(cycle)
+        raise ConfigError(
+            f"{path}.artifacts.{cycle[0]}.depends_on",
+            f"depends_on has a cycle: {chain}",
+            hint="an artifact cannot depend on itself, even through others; remove one edge",
+        )
+    return ArtifactDag({k: a.depends_on for k, a in spec.artifacts.items()}, [k for k, a in spec.artifacts.items() if a.volatile])
+
+
+def _find_cycle(graph: Mapping[str, Iterable[str]]) -> list[str] | None:
+    """Return one cycle as a node list (first node repeated at the end), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in graph.get(node, ()):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt) :] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in graph:
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+# ---------------------------------------------------------------- names and checks
+
+
+def _known(name: str, choices: Iterable[str], path: str, kind: str) -> None:
+    choices = list(choices)
+    if name not in choices:
+        raise unknown_name(path, kind, name, choices)
+
+
+def _as_list(value: str | list[str]) -> list[str]:
+    return [value] if isinstance(value, str) else list(value)
+
+
+def _check(req: Requirement, spec: LoopSpec, path: str) -> Check:
+    """Compile one requirement: an artifact kind (must be fresh) or ``{predicate: {args}}``."""
+    if isinstance(req, str):
+        _known(req, spec.artifacts, path, "artifact kind")
+        return Check(label=f"fresh({req})", kind=req)
+    if len(req) != 1:
+        raise ConfigError(path, f"a requirement names one predicate, got {sorted(req)}", hint="split it into one list item each")
+    (name, args), = req.items()
+    entry = PREDICATES.entry(name, f"{path}.{name}")
+    args = dict(args or {})
+    try:
+        inspect.signature(entry.fn).bind(None, **args)
+    except TypeError as e:
+        params = [p for p in inspect.signature(entry.fn).parameters][1:]
+        raise ConfigError(f"{path}.{name}", f"bad arguments {args} ({e})", hint=f"predicate '{name}' takes {params}") from e
+    for key in ("kind", "kinds"):
+        for i, kind in enumerate(_as_list(args.get(key, []))):
+            _known(kind, spec.artifacts, f"{path}.{name}.{key}" + (f"[{i}]" if key == "kinds" else ""), "artifact kind")
+    return Check(label=name, predicate=entry.fn, args=args)
+
+
+# ---------------------------------------------------------------- routes, skills, phases
+
+
+def _compile_route(spec: LoopSpec, name: str, path: str) -> CompiledRoute:
+    route = spec.routes[name]
+    _known(route.to, list(spec.phases) + list(TERMINALS), f"{path}.to", "phase")
+    effect_fn, effect_writes = None, frozenset()
+    if route.effect is not None:
+        entry = EFFECTS.entry(route.effect, f"{path}.effect")
+        effect_fn, effect_writes = entry.fn, frozenset(entry.meta.get("writes", ()))
+        for kind in effect_writes:
+            _known(kind, spec.artifacts, f"{path}.effect", f"artifact kind (written by effect '{route.effect}')")
+        for redirect in entry.meta.get("redirects", ()):
+            if redirect not in spec.routes:
+                raise ConfigError(f"{path}.effect", f"effect '{route.effect}' may redirect to route '{redirect}', which is not declared", hint=f"declare loop.routes.{redirect}")
+    if route.budget is not None:
+        _known(route.budget, spec.budgets, f"{path}.budget", "budget")
+    if route.on_exhausted is not None:
+        if route.budget is None:
+            raise ConfigError(f"{path}.on_exhausted", "on_exhausted without a budget", hint="add budget: NAME or drop on_exhausted")
+        _known(route.on_exhausted, spec.routes, f"{path}.on_exhausted", "route")
+        if route.on_exhausted == name:
+            raise ConfigError(f"{path}.on_exhausted", "a route cannot fall back to itself", hint="name another route")
+    return CompiledRoute(name, route.to, route.effect, effect_fn, route.budget, route.on_exhausted, effect_writes)
+
+
+def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> CompiledSkill:
+    fn = SKILLS.get(skill.fn, f"{path}.fn")
+    for i, phase in enumerate(skill.phases):
+        _known(phase, spec.phases, f"{path}.phase" + (f"[{i}]" if isinstance(skill.phase, list) else ""), "phase")
+    reads = tuple(skill.read_kinds())
+    for i, (kind, _) in enumerate(reads):
+        _known(kind, spec.artifacts, f"{path}.reads[{i}]", "artifact kind")
+    for field_name in ("optional", "writes"):
+        for i, kind in enumerate(getattr(skill, field_name)):
+            _known(kind, spec.artifacts, f"{path}.{field_name}[{i}]", "artifact kind")
+    post = tuple(skill.writes if skill.post is None else skill.post)
+    for i, kind in enumerate(post):
+        if kind not in skill.writes:
+            raise ConfigError(f"{path}.post[{i}]", f"post names '{kind}', which the skill does not write", hint=f"add it to {path}.writes")
+    requires = tuple(_check(r, spec, f"{path}.requires[{i}]") for i, r in enumerate(skill.requires))
+    if skill.chunk is not None and skill.chunk.artifact not in skill.writes:
+        raise ConfigError(f"{path}.chunk.artifact", f"chunks are stored as '{skill.chunk.artifact}', which the skill does not write", hint=f"add it to {path}.writes")
+    for i, route in enumerate(skill.routes):
+        _known(route, spec.routes, f"{path}.routes[{i}]", "route")
+    for code, failure in skill.failures.items():
+        if failure.route is not None:
+            _known(failure.route, spec.routes, f"{path}.failures.{code}.route", "route")
+    return CompiledSkill(
+        name=name,
+        spec=skill,
+        fn=fn,
+        phases=skill.phases,
+        reads=reads,
+        optional=tuple(skill.optional),
+        writes=frozenset(skill.writes),
+        post=post,
+        requires=requires,
+        payload_model=_payload_model(name, skill.payload, f"{path}.payload"),
+        routes=frozenset(skill.routes),
+        max_horizon=skill.chunk.max_horizon if skill.chunk else None,
+        chunk_artifact=skill.chunk.artifact if skill.chunk else None,
+    )
+
+
+def _payload_model(skill: str, fields: Mapping[str, PayloadField], path: str) -> type[BaseModel] | None:
+    """Build the pydantic model a payload is validated with (None: the skill takes no payload)."""
+    if not fields:
+        return None
+    defs: dict[str, Any] = {}
+    for name, f in fields.items():
+        typ: Any = Literal[tuple(f.choices)] if f.choices else _PY_TYPES[f.type.value]
+        _check_default(f, f"{path}.{name}.default")
+        if f.required:
+            defs[name] = (typ, Field(..., ge=f.min, le=f.max, description=f.doc))
+        else:
+            defs[name] = (typ | None, Field(f.default, ge=f.min, le=f.max, description=f.doc))
+    return create_model(f"{skill}_payload", __config__=ConfigDict(extra="forbid"), **defs)
+
+
+def _check_default(f: PayloadField, path: str) -> None:
+    value = f.default
+    if value is None:
+        return
+    ok = isinstance(value, _PY_TYPES[f.type.value]) or (f.type.value == "float" and isinstance(value, int))
+    ok = ok and (f.choices is None or value in f.choices)
+    ok = ok and (f.min is None or value >= f.min) and (f.max is None or value <= f.max)
+    if not ok:
+        raise ConfigError(path, f"default {value!r} does not satisfy its own schema", value=value, hint="fix default, type, min, max or choices")
+
+
+def _compile_phase(spec: LoopSpec, name: str, order: tuple[str, ...], skills: Mapping[str, CompiledSkill], finish: bool, path: str) -> CompiledPhase:
+    phase = spec.phases[name]
+    for i, skill_name in enumerate(phase.skills):
+        _known(skill_name, spec.skills, f"{path}.skills[{i}]", "skill")
+        declared = skills[skill_name].phases
+        if name not in declared:
+            raise ConfigError(
+                f"{path}.skills[{i}]",
+                f"skill '{skill_name}' is declared for phase {', '.join(declared)}, not '{name}'",
+                value=skill_name,
+                hint=f"move it to loop.phases.{declared[0]}.skills, or add '{name}' to loop.skills.{skill_name}.phase",
+            )
+    exit_checks = tuple(_check(r, spec, f"{path}.exit[{i}]") for i, r in enumerate(phase.exit))
+    nxt = phase.next
+    if nxt == AUTO:
+        index = order.index(name)
+        nxt = order[index + 1] if index + 1 < len(order) else None
+    elif nxt is not None:
+        _known(nxt, list(order) + list(TERMINALS), f"{path}.next", "phase")
+    return CompiledPhase(name, tuple(phase.skills), exit_checks, nxt, finish)
+
+
+def _check_producers(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill], path: str) -> None:
+    produced: set[str] = set()
+    for p in phases.values():
+        for s in p.skills:
+            produced |= skills[s].writes
+    for route in spec.routes.values():
+        if route.effect:
+            produced |= set(EFFECTS.entry(route.effect).meta.get("writes", ()))
+    for name, skill in skills.items():
+        if not any(name in phases[p].skills for p in skill.phases):
+            continue  # declared but unused: nothing reads through it
+        for i, (kind, _) in enumerate(skill.reads):
+            if kind not in produced:
+                raise ConfigError(
+                    f"{path}.skills.{name}.reads[{i}]",
+                    f"skill '{name}' reads '{kind}', which no skill in the loop's phases writes",
+                    hint=f"add a skill that writes '{kind}' to a phase, or drop the read",
+                )
+    for pname, phase in phases.items():
+        writable = set().union(*(skills[s].writes for s in phase.skills)) if phase.skills else set()
+        for i, check in enumerate(phase.exit):
+            if check.kind is not None and check.kind not in writable:
+                raise ConfigError(
+                    f"{path}.phases.{pname}.exit[{i}]",
+                    f"exit evidence '{check.kind}' cannot be produced in phase '{pname}': none of its skills {list(phase.skills)} writes it",
+                    hint=f"add a skill writing '{check.kind}' to loop.phases.{pname}.skills, or change the exit",
+                )
+
+
+# ---------------------------------------------------------------- the phase graph
+
+
+def _route_sources(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill]) -> dict[str, set[str]]:
+    """Phases from which each route can be taken (a skill there may request it, directly or as fallback)."""
+    sources: dict[str, set[str]] = {r: set() for r in spec.routes}
+    for pname, phase in phases.items():
+        for s in phase.skills:
+            skill = skills[s]
+            for r in set(skill.routes) | {f.route for f in skill.spec.failures.values() if f.route}:
+                sources[r].add(pname)
+    changed = True
+    while changed:  # fallbacks and effect redirects are reachable from the same phases
+        changed = False
+        for name, route in spec.routes.items():
+            follow = [route.on_exhausted] if route.on_exhausted else []
+            if route.effect:
+                follow += list(EFFECTS.entry(route.effect).meta.get("redirects", ()))
+            for other in follow:
+                if not sources[name] <= sources[other]:
+                    sources[other] |= sources[name]
+                    changed = True
+    return sources
+
+
+def _edges(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill], routes: Mapping[str, CompiledRoute]) -> tuple[Edge, ...]:
+    edges: list[Edge] = []
+    for pname, phase in phases.items():
+        if phase.next is not None:
+            edges.append(Edge("advance", pname, phase.next, bounded=False))
+        if phase.finish_allowed:
+            edges.append(Edge("finish", pname, FINISH, bounded=True))
+    for rname, sources in _route_sources(spec, phases, skills).items():
+        route = routes[rname]
+        bounded = route.budget is not None or bool(route.effect and EFFECTS.entry(route.effect).meta.get("bounded"))
+        edges.extend(Edge(f"route_{rname}", src, route.to, bounded) for src in sorted(sources))
+    return tuple(edges)
+
+
+def _check_reachable(start: str, order: tuple[str, ...], edges: tuple[Edge, ...], path: str) -> None:
+    seen, frontier = {start}, [start]
+    while frontier:
+        node = frontier.pop()
+        for e in edges:
+            if e.source == node and e.dest not in seen:
+                seen.add(e.dest)
+                frontier.append(e.dest)
+    for phase in order:
+        if phase not in seen:
+            raise ConfigError(
+                f"{path}.phases.{phase}",
+                f"phase '{phase}' is unreachable from '{start}'",
+                hint="route to it (loop.routes.*.to), make a phase's next point to it, or remove it",
+            )
+    if FINISH not in seen:
+        raise ConfigError(
+            f"{path}.finish",
+            "FinishRun is unreachable: no reachable phase accepts finish and no route goes to FINISH",
+            hint="set loop.finish.from to include a phase, or add a route with to: FINISH",
+        )
+
+
+def _check_bounded(edges: tuple[Edge, ...], path: str) -> None:
+    graph: dict[str, list[str]] = {}
+    for e in edges:
+        if not e.bounded:
+            graph.setdefault(e.source, []).append(e.dest)
+    cycle = _find_cycle(graph)
+    if cycle:
+        hops = [f"{a} -> {b}" for a, b in zip(cycle, cycle[1:], strict=False)]
+        triggers = sorted({e.trigger for e in edges if not e.bounded and f"{e.source} -> {e.dest}" in hops})
+        raise ConfigError(
+            f"{path}.routes",
+            f"the loop path {' -> '.join(cycle)} is bounded by no budget (unbounded transitions: {', '.join(triggers)})",
+            hint="give a route on that path a budget (loop.routes.NAME.budget) or break the cycle",
+        )

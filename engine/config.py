@@ -1,0 +1,234 @@
+"""The application config: validated once, right after Hydra composes, into typed specs.
+
+``validate_config(dict)`` checks the whole composed config with pydantic (``extra="forbid"``), compiles the
+loop, and validates each component's parameters with the model its registry entry declares — all without
+importing torch or MuJoCo. Every problem is a :class:`~engine.errors.ConfigError` with a key path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
+
+from engine.compiled import CompiledLoop
+from engine.compiler import compile_loop
+from engine.errors import ConfigError, did_you_mean
+from engine.faults import FaultSpec
+from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
+from engine.spec import LoopSpec, Strict
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class ComponentConfig(BaseModel):
+    """``{name: <registered name>, ...params}``; the params are validated by the registered model."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    name: str
+
+    def params(self) -> dict[str, Any]:
+        """Everything but the name."""
+        return dict(self.model_extra or {})
+
+
+class TraceSpec(Strict):
+    """What traces record."""
+
+    enabled: bool = True
+    values: bool = Field(True, description="store artifact values (observations, chunks), not only summaries")
+    inline_max: PositiveInt = Field(256, description="arrays with more elements go to the sidecar folder")
+
+
+class RunSpec(Strict):
+    """How ``esk run`` runs."""
+
+    episodes: PositiveInt = 1
+    progress: bool | None = Field(None, description="rich progress display; default: when stdout is a terminal")
+    resume: bool = Field(True, description="skip episodes a previous run in the same dir completed")
+    trace: TraceSpec = TraceSpec()
+
+
+class GraphFormat(str, Enum):
+    """Export formats of ``esk graph``."""
+
+    mermaid = "mermaid"
+    dot = "dot"
+    svg = "svg"
+    png = "png"
+    json = "json"
+
+
+class GraphSpec(Strict):
+    """What ``esk graph`` draws."""
+
+    format: GraphFormat = GraphFormat.mermaid
+    out: str | None = Field(None, description="output file; default: print mermaid/dot/json, or graph.<format>")
+    overlay: str | None = Field(None, description="a run or sweep dir whose traces give visit/block counts")
+
+
+class AppConfig(Strict):
+    """The composed config of every verb."""
+
+    loop: LoopSpec
+    task: dict[str, Any]
+    env: ComponentConfig
+    scheduler: ComponentConfig
+    actor: ComponentConfig | None = None
+    verifier: ComponentConfig | None = None
+    planner: ComponentConfig | None = None
+    faults: list[FaultSpec] = []
+    run: RunSpec = RunSpec()
+    graph: GraphSpec = GraphSpec()
+    seed: int = 0
+    ablation: dict[str, Any] = Field({}, description="which ablation this config is (set by conf/ablation)")
+    experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
+    report: dict[str, Any] = Field({}, description="options of esk report")
+
+
+@dataclass(frozen=True)
+class Validated:
+    """A config that passed every check, with the compiled loop and typed component params."""
+
+    app: AppConfig
+    compiled: CompiledLoop
+    task: Any
+    params: Mapping[str, BaseModel | None]  # by slot: env, scheduler, actor, verifier, planner
+
+
+_SLOTS: dict[str, Registry[Any]] = {"env": ENVS, "scheduler": SCHEDULERS, "actor": ACTORS, "verifier": VERIFIERS, "planner": PLANNERS}
+
+
+def validate_config(data: Mapping[str, Any]) -> Validated:
+    """Validate a composed config (a plain dict, resolved) end to end."""
+    app = validate_model(AppConfig, dict(data), "")
+    compiled = compile_loop(app.loop, "loop")
+    params: dict[str, BaseModel | None] = {}
+    for slot, registry in _SLOTS.items():
+        component: ComponentConfig | None = getattr(app, slot)
+        if component is None:
+            params[slot] = None
+            continue
+        entry = registry.entry(component.name, f"{slot}.name")
+        model = entry.meta.get("params")
+        if model is None:
+            if component.params():
+                raise ConfigError(f"{slot}.{next(iter(component.params()))}", f"{slot} '{component.name}' takes no parameters")
+            params[slot] = None
+        else:
+            params[slot] = validate_model(model, component.params(), slot)
+    task = _validate_task(app)
+    _check_components(app, compiled, params)
+    return Validated(app, compiled, task, params)
+
+
+def _validate_task(app: AppConfig) -> Any:
+    task = dict(app.task)
+    world = task.pop("world", None)
+    if world is not None and world != app.env.name:
+        raise ConfigError("task.world", f"task '{task.get('name', '?')}' is for env '{world}', but env is '{app.env.name}'", value=world, hint=f"add env={world} to the command line")
+    validator = ENVS.entry(app.env.name).meta.get("validate_task")
+    return validator(task) if validator else task
+
+
+def _check_components(app: AppConfig, compiled: CompiledLoop, params: Mapping[str, BaseModel | None]) -> None:
+    """Cross-checks between components and the loop."""
+    if app.verifier is not None:
+        requestable = set().union(*(compiled.skills[s].routes for p in compiled.order for s in compiled.phases[p].skills))
+        for route in VERIFIERS.entry(app.verifier.name).meta.get("routes", ()):
+            if route not in requestable:
+                raise ConfigError("verifier.name", f"verifier '{app.verifier.name}' can answer '{route}', but no skill of the loop may request that route", hint=f"declare loop.routes.{route} and list it in the verify skill's routes")
+    actor_horizon = getattr(params.get("actor"), "horizon", None)
+    for name, skill in compiled.skills.items():
+        horizon = skill.spec.params.get("horizon") or actor_horizon
+        if skill.physical and horizon is not None and horizon > (skill.max_horizon or 0):
+            raise ConfigError(f"loop.skills.{name}.chunk.max_horizon", f"the actor's chunks (H={horizon}) exceed max_horizon={skill.max_horizon}", hint="raise max_horizon or lower the horizon (actor.horizon or the skill's params.horizon)")
+    perturbations = ENVS.entry(app.env.name).meta.get("perturbations", ())
+    for i, fault in enumerate(app.faults):
+        if fault.physical and fault.kind.value not in perturbations:
+            raise ConfigError(f"faults[{i}].kind", f"env '{app.env.name}' cannot perturb '{fault.kind.value}'", hint=f"it supports: {', '.join(perturbations) or 'none'}")
+
+
+# ---------------------------------------------------------------- pydantic errors -> ConfigError
+
+
+def validate_model(model: type[M], data: Any, prefix: str) -> M:
+    """``model.model_validate(data)``, turning the first error into a :class:`ConfigError` with a key path."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as e:
+        raise _config_error(model, e, data, prefix) from None
+
+
+def _config_error(model: type[BaseModel], error: ValidationError, data: Any, prefix: str) -> ConfigError:
+    first = min(error.errors(), key=lambda err: len(err["loc"]))  # union members add noise deeper down
+    parts, node = _walk(first["loc"], data)
+    path = _join(prefix, parts)
+    kind = first["type"]
+    if kind == "extra_forbidden":
+        allowed = _fields_at(model, parts[:-1], data)
+        hint = did_you_mean(str(parts[-1]), allowed) if parts else ""
+        listing = f"known keys: {', '.join(sorted(allowed))}" if allowed else ""
+        return ConfigError(path, "unknown key", value=parts[-1] if parts else None, hint=" ".join(x for x in (hint, listing) if x))
+    if kind == "missing":
+        return ConfigError(path, "required key is missing", hint=f"set it in the YAML or add {path}=VALUE to the command line")
+    value = first.get("input")
+    shown = f" (got {value!r})" if not isinstance(value, dict | list) else ""
+    return ConfigError(path, f"{first['msg']}{shown}", value=value)
+
+
+def _walk(loc: tuple[Any, ...], data: Any) -> tuple[list[Any], Any]:
+    """Keep the loc parts that are real keys of ``data`` (pydantic adds union-member tags)."""
+    parts: list[Any] = []
+    node = data
+    for i, part in enumerate(loc):
+        last = i == len(loc) - 1
+        if isinstance(node, Mapping) and part in node:
+            node = node[part]
+            parts.append(part)
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+            parts.append(part)
+        elif last and isinstance(node, Mapping):
+            parts.append(part)
+    return parts, node
+
+
+def _join(prefix: str, parts: list[Any]) -> str:
+    out = prefix
+    for p in parts:
+        out = f"{out}[{p}]" if isinstance(p, int) else (f"{out}.{p}" if out else str(p))
+    return out
+
+
+def _fields_at(model: type[BaseModel], parts: list[Any], data: Any) -> list[str]:
+    """Field names of the (sub)model reached by ``parts`` (empty when it is a free-form dict)."""
+    current: Any = model
+    for part in parts:
+        if isinstance(part, int):
+            continue
+        fields = getattr(current, "model_fields", None)
+        if fields is None:
+            return []
+        if part in fields:
+            current = _model_of(fields[part].annotation)
+        else:  # a dict value: descend into its value type
+            current = current if isinstance(current, type) and issubclass(current, BaseModel) else None
+            if current is None:
+                return []
+    fields = getattr(current, "model_fields", None)
+    return [f.alias or n for n, f in fields.items()] if fields else []
+
+
+def _model_of(annotation: Any) -> Any:
+    """The BaseModel inside an annotation like ``X``, ``X | None``, ``list[X]`` or ``dict[str, X]``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in reversed(getattr(annotation, "__args__", ()) or ()):
+        found = _model_of(arg)
+        if found is not None:
+            return found
+    return None

@@ -1,0 +1,85 @@
+"""The error hierarchy of EmbodiedSkills.
+
+Everything a user can trigger derives from :class:`EskError`:
+
+- :class:`ConfigError` — a composed config (or a compiled loop) is invalid. Carries the config key path,
+  the offending value and a hint; the CLI prints it as one line and exits 2.
+- :class:`RegistryError` — a name that is not registered (a :class:`ConfigError` with a "did you mean").
+- :class:`SkillFailure` — raised *by a skill* to report an expected failure with a typed code; the runtime
+  maps it through the skill contract's failure mapping into explicit evidence.
+- :class:`InfraFailure` — raised by an environment or a remote component when the infrastructure broke
+  (physics diverged, a server is down). Recorded apart from agent failures everywhere.
+- :class:`ChunkRejected` — an action chunk failed ``R_act``; never reaches the simulator.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from typing import Any
+
+
+class EskError(Exception):
+    """Base class of every error EmbodiedSkills raises on purpose."""
+
+
+class ConfigError(EskError):
+    """An invalid config: says where (key path), what (value) and what to do (hint)."""
+
+    def __init__(self, path: str, message: str, *, value: Any = None, hint: str = "") -> None:
+        self.path = path
+        self.message = message
+        self.value = value
+        self.hint = hint
+        super().__init__(self.one_line())
+
+    def one_line(self) -> str:
+        """The error as the CLI prints it: a single line."""
+        where = f"{self.path}: " if self.path else ""
+        text = f"{where}{self.message}"
+        if self.hint:
+            text += f"; {self.hint}"
+        return " ".join(text.split())
+
+
+class RegistryError(ConfigError):
+    """A name that nothing registered, with the closest registered names as a suggestion."""
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """Return a "did you mean 'x'?" hint for ``name`` among ``choices`` (empty when nothing is close)."""
+    close = difflib.get_close_matches(str(name), sorted(choices), n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else ""
+
+
+def unknown_name(path: str, kind: str, name: str, choices: Iterable[str]) -> RegistryError:
+    """Build the standard error for an unknown name, listing what is available."""
+    choices = sorted(choices)
+    hint = did_you_mean(name, choices)
+    listing = ", ".join(choices) if len(choices) <= 12 else ", ".join(choices[:12]) + ", …"
+    hint = f"{hint} " if hint else ""
+    return RegistryError(path, f"unknown {kind} '{name}'", value=name, hint=f"{hint}known: {listing}")
+
+
+class SkillFailure(EskError):
+    """An expected failure inside a skill, named by a code the skill contract maps (``failures:``)."""
+
+    def __init__(self, code: str, message: str = "", **evidence: Any) -> None:
+        self.code = code
+        self.evidence = evidence
+        super().__init__(f"{code}: {message}" if message else code)
+
+
+class InfraFailure(SkillFailure):
+    """The infrastructure failed (physics divergence, a server down): not the agent's fault."""
+
+    def __init__(self, code: str, message: str = "", **evidence: Any) -> None:
+        super().__init__(code, message, **evidence)
+
+
+class ChunkRejected(SkillFailure):
+    """An action chunk failed the runtime's validity check ``R_act``; nothing was executed."""
+
+    def __init__(self, block_code: str, message: str = "", **evidence: Any) -> None:
+        self.block_code = block_code
+        super().__init__("chunk_rejected", message or block_code, block_code=block_code, **evidence)

@@ -1,0 +1,149 @@
+"""Export the compiled phase machine as mermaid, DOT, SVG, PNG or JSON, optionally with trace counts.
+
+The drawing is generated from the same edge list the ``transitions`` machine is built from, so what is
+drawn is what runs. An overlay (from a run or sweep dir's traces) labels every transition with how often it
+was taken and every phase with how many of its decisions were blocked.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from engine.compiled import CompiledLoop
+from engine.errors import EskError
+from engine.events import DecisionBlocked, DecisionMade, PhaseChanged
+from engine.spec import TERMINALS
+from engine.trace import read_trace
+
+
+@dataclass
+class Overlay:
+    """Visit and block counts aggregated from traces."""
+
+    transitions: Counter[tuple[str, str, str]] = field(default_factory=Counter)  # (source, trigger, dest)
+    decisions: Counter[str] = field(default_factory=Counter)  # by phase
+    blocked: Counter[str] = field(default_factory=Counter)  # by phase
+    episodes: int = 0
+
+    def block_rate(self, phase: str) -> float:
+        """Blocked decisions / decisions in ``phase``."""
+        return self.blocked[phase] / self.decisions[phase] if self.decisions[phase] else 0.0
+
+
+def overlay_from_traces(paths: Iterable[Path]) -> Overlay:
+    """Fold trace files into an overlay."""
+    ov = Overlay()
+    for path in paths:
+        trace = read_trace(path)
+        ov.episodes += 1
+        for ev in trace.events:
+            if isinstance(ev, PhaseChanged):
+                ov.transitions[(ev.source, ev.trigger, ev.dest)] += 1
+            elif isinstance(ev, DecisionMade):
+                ov.decisions[ev.phase] += 1
+            elif isinstance(ev, DecisionBlocked):
+                ov.blocked[ev.phase] += 1
+    return ov
+
+
+def find_traces(root: str | Path) -> list[Path]:
+    """Every episode trace under a run or sweep dir."""
+    root = Path(root)
+    if not root.exists():
+        raise EskError(f"{root}: no such run or sweep dir")
+    return sorted(root.rglob("episode_*.jsonl"))
+
+
+def _edge_label(trigger: str) -> str:
+    """AdvanceStage / FinishRun decisions, or the route's name."""
+    return {"advance": "AdvanceStage", "finish": "FinishRun"}.get(trigger, trigger.removeprefix("route_"))
+
+
+def to_mermaid(c: CompiledLoop, ov: Overlay | None = None) -> str:
+    """``stateDiagram-v2`` text."""
+    lines = ["stateDiagram-v2", f"    [*] --> {c.start}"]
+    for e in sorted(c.edges, key=lambda e: (c.states.index(e.source), e.trigger, e.dest)):
+        label = _edge_label(e.trigger)
+        if ov is not None:
+            label += f" ×{ov.transitions[(e.source, e.trigger, e.dest)]}"
+        lines.append(f"    {e.source} --> {e.dest}: {label}")
+    for t in TERMINALS:
+        if t in c.states:
+            lines.append(f"    {t} --> [*]")
+    if ov is not None:
+        for p in c.order:
+            if ov.decisions[p]:
+                lines.append(f"    note right of {p}: {ov.decisions[p]} decisions, {ov.blocked[p]} blocked ({ov.block_rate(p):.0%})")
+    return "\n".join(lines) + "\n"
+
+
+def to_dot(c: CompiledLoop, ov: Overlay | None = None) -> str:
+    """Graphviz DOT text."""
+    lines = ["digraph loop {", "  rankdir=LR;", '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb", fontname="Helvetica"];', '  edge [fontname="Helvetica", fontsize=10];']
+    lines.append('  start [shape=point, width=0.15, fillcolor=black];')
+    lines.append(f'  start -> "{c.start}";')
+    for s in c.states:
+        if s in TERMINALS:
+            lines.append(f'  "{s}" [shape=doublecircle, fillcolor="{"#dff5e1" if s == "FINISH" else "#fbe3e3"}"];')
+            continue
+        skills = ", ".join(c.phases[s].skills)
+        extra = ""
+        if ov is not None and ov.decisions[s]:
+            rate = ov.block_rate(s)
+            extra = f"\\n{ov.decisions[s]} decisions, {rate:.0%} blocked"
+            lines.append(f'  "{s}" [label="{s}\\n[{skills}]{extra}", fillcolor="{_heat(rate)}"];')
+        else:
+            lines.append(f'  "{s}" [label="{s}\\n[{skills}]"];')
+    for e in sorted(c.edges, key=lambda e: (e.source, e.trigger, e.dest)):
+        attrs = [f'label="{_edge_label(e.trigger)}"', "style=dashed" if e.trigger.startswith("route_") else "style=solid"]
+        if ov is not None:
+            n = ov.transitions[(e.source, e.trigger, e.dest)]
+            attrs[0] = f'label="{_edge_label(e.trigger)} ×{n}"'
+            attrs.append(f"penwidth={1 + math.log1p(n):.2f}")
+            if n == 0:
+                attrs.append('color="#bbbbbb", fontcolor="#999999"')
+        lines.append(f'  "{e.source}" -> "{e.dest}" [{", ".join(attrs)}];')
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def _heat(rate: float) -> str:
+    """White to red by block rate."""
+    g = int(243 - 140 * min(1.0, rate * 2))
+    return f"#fb{g:02x}{g:02x}"
+
+
+def to_json(c: CompiledLoop, ov: Overlay | None = None) -> str:
+    """The sorted snapshot, plus the overlay counts when given."""
+    snap = c.snapshot()
+    if ov is not None:
+        snap["overlay"] = {
+            "episodes": ov.episodes,
+            "transitions": {f"{s}>{t}>{d}": n for (s, t, d), n in sorted(ov.transitions.items())},
+            "decisions": dict(sorted(ov.decisions.items())),
+            "blocked": dict(sorted(ov.blocked.items())),
+        }
+    return json.dumps(snap, indent=2, sort_keys=True) + "\n"
+
+
+def render(dot: str, path: Path, fmt: str) -> None:
+    """Render DOT to SVG or PNG with Graphviz (the pygraphviz wheel bundles it; a system ``dot`` also works)."""
+    try:
+        import pygraphviz  # noqa: PLC0415 - optional and heavy-ish; only needed to render
+    except ImportError:
+        pygraphviz = None
+    if pygraphviz is not None:
+        pygraphviz.AGraph(string=dot).draw(str(path), format=fmt, prog="dot")
+        return
+    import shutil
+    import subprocess
+
+    exe = shutil.which("dot")
+    if exe is None:
+        raise EskError("rendering svg/png needs Graphviz: pip install pygraphviz (or install the 'dot' program)")
+    subprocess.run([exe, f"-T{fmt}", "-o", str(path)], input=dot.encode(), check=True)

@@ -1,0 +1,174 @@
+"""Guards (paper §3.4–3.5): ``G_skill``, ``G_advance``, ``G_finish``, ``R_act`` and the admissible set.
+
+Each guard returns ``None`` when it holds and a :class:`~engine.decisions.Blocked` otherwise. The admissible
+set ``A_t = G_state(K_z, s_t)`` is computed from the compiled contract with the same checks, so what a
+scheduler is offered and what the runtime accepts can never disagree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from engine.compiled import Check, CompiledLoop, CompiledSkill
+from engine.components import ActionSpec
+from engine.decisions import AdvanceStage, Blocked, BlockCode, Decision, FinishRun, RunSkill
+from engine.state import EpisodeState
+
+#: Tolerance on action bounds (float round-off from actors that clip in float32).
+BOUNDS_EPS = 1e-6
+
+
+def check_all(checks: tuple[Check, ...], state: EpisodeState) -> Blocked | None:
+    """The first failing requirement as a Blocked, or None if all hold."""
+    store = state.store
+    for check in checks:
+        if check.kind is not None:
+            if not store.has(check.kind):
+                return Blocked(BlockCode.missing_input, f"'{check.kind}' does not exist", {"kind": check.kind})
+            if not store.is_fresh(check.kind):
+                return Blocked(BlockCode.stale_input, f"'{check.kind}' is stale", {"kind": check.kind})
+        elif not check.predicate(state, **check.args):  # type: ignore[misc]
+            return Blocked(BlockCode.prerequisite_unmet, f"{check.label} does not hold", {"predicate": check.label})
+    return None
+
+
+def skill_precondition(skill: CompiledSkill, state: EpisodeState) -> Blocked | None:
+    """Reads present (and fresh where required), prerequisites hold, call budget left."""
+    if skill.spec.max_calls is not None and state.skill_calls[skill.name] >= skill.spec.max_calls:
+        return Blocked(BlockCode.budget_exhausted, f"'{skill.name}' used its {skill.spec.max_calls} calls")
+    store = state.store
+    for kind, must_be_fresh in skill.reads:
+        if not store.has(kind):
+            return Blocked(BlockCode.missing_input, f"'{skill.name}' reads '{kind}', which does not exist", {"kind": kind})
+        if must_be_fresh and not store.is_fresh(kind):
+            return Blocked(BlockCode.stale_input, f"'{skill.name}' reads '{kind}', which is stale", {"kind": kind})
+    return check_all(skill.requires, state)
+
+
+def g_skill(compiled: CompiledLoop, state: EpisodeState, d: RunSkill) -> tuple[dict[str, Any] | None, Blocked | None]:
+    """``G_skill``: stage matches, ``k ∈ K_z``, prerequisites hold, payload valid. Returns (payload, blocked)."""
+    skill = compiled.skills.get(d.skill)
+    if skill is None:
+        return None, Blocked(BlockCode.unknown_skill, f"no skill named '{d.skill}'")
+    if d.phase is not None and d.phase != state.phase:
+        return None, Blocked(BlockCode.wrong_phase, f"decision is for phase '{d.phase}', the loop is in '{state.phase}'")
+    if d.skill not in compiled.phases[state.phase].skills:
+        return None, Blocked(BlockCode.not_admissible, f"'{d.skill}' is not a skill of phase '{state.phase}'")
+    blocked = skill_precondition(skill, state)
+    if blocked is not None:
+        return None, blocked
+    return validate_payload(skill, d.payload)
+
+
+def validate_payload(skill: CompiledSkill, payload: Mapping[str, Any]) -> tuple[dict[str, Any] | None, Blocked | None]:
+    """Check a payload against the skill's schema; return the validated payload or why not."""
+    if skill.payload_model is None:
+        if payload:
+            return None, Blocked(BlockCode.bad_payload, f"'{skill.name}' takes no payload, got {sorted(payload)}")
+        return {}, None
+    try:
+        model = skill.payload_model.model_validate(dict(payload))
+    except ValidationError as e:
+        first = e.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        return None, Blocked(BlockCode.bad_payload, f"payload.{where}: {first['msg']}")
+    return model.model_dump(exclude_none=True), None
+
+
+def g_advance(compiled: CompiledLoop, state: EpisodeState) -> Blocked | None:
+    """``G_advance``: the phase has a successor and its exit evidence ``R_z`` holds."""
+    phase = compiled.phases[state.phase]
+    if phase.next is None:
+        return Blocked(BlockCode.no_successor, f"phase '{state.phase}' is left only by routes")
+    blocked = check_all(phase.exit, state)
+    if blocked is not None:
+        return Blocked(BlockCode.exit_unmet, f"exit evidence of '{state.phase}': {blocked.detail}", blocked.evidence)
+    return None
+
+
+def g_finish(compiled: CompiledLoop, state: EpisodeState) -> Blocked | None:
+    """``G_finish``: the finish gate (the paper's is always open; a loop may restrict it)."""
+    if not compiled.phases[state.phase].finish_allowed:
+        return Blocked(BlockCode.finish_not_allowed, f"FinishRun is not accepted in phase '{state.phase}'")
+    return check_all(compiled.finish_requires, state)
+
+
+def guard(compiled: CompiledLoop, state: EpisodeState, d: object) -> tuple[dict[str, Any] | None, Blocked | None]:
+    """Dispatch a proposed decision to its guard. Returns (validated payload or {}, blocked)."""
+    if isinstance(d, RunSkill):
+        return g_skill(compiled, state, d)
+    if isinstance(d, AdvanceStage):
+        return {}, g_advance(compiled, state)
+    if isinstance(d, FinishRun):
+        return {}, g_finish(compiled, state)
+    return None, Blocked(BlockCode.invalid_decision, f"not a decision: {d!r}")
+
+
+def admissible(compiled: CompiledLoop, state: EpisodeState) -> tuple[Decision, ...]:
+    """``A_t``: the skills of the current phase whose contract holds now, AdvanceStage, FinishRun."""
+    out: list[Decision] = []
+    for name in compiled.phases[state.phase].skills:
+        if skill_precondition(compiled.skills[name], state) is None:
+            out.append(RunSkill(name))
+    if g_advance(compiled, state) is None:
+        out.append(AdvanceStage())
+    if g_finish(compiled, state) is None:
+        out.append(FinishRun())
+    return tuple(out)
+
+
+@dataclass(frozen=True, slots=True)
+class ActionChunk:
+    """``a_t = (τ, U, H, η)``: a bounded command sequence tied to the context it was computed in."""
+
+    actions: np.ndarray
+    action_type: str
+    context: tuple[tuple[str, int], ...]  # η: (artifact kind, version) it was computed from
+
+    @property
+    def horizon(self) -> int:
+        """H: the number of actions."""
+        return int(self.actions.shape[0]) if self.actions.ndim >= 1 else 0
+
+    def summary(self) -> dict[str, Any]:
+        """Small JSON summary for context and traces."""
+        return {"H": self.horizon, "type": self.action_type, "context": dict(self.context)}
+
+
+def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: EpisodeState, chunk_kind: str, env_steps: int) -> Blocked | None:
+    """``R_act``: 0 < H ≤ H_max, matches the action schema, fresh w.r.t. subgoal and observation, finite, in bounds."""
+    a = chunk.actions
+    if not isinstance(a, np.ndarray) or a.ndim != 1 + len(spec.shape):
+        return Blocked(BlockCode.chunk_schema, f"chunk must be an array of shape (H, {', '.join(map(str, spec.shape))})")
+    if not 0 < a.shape[0] <= max_horizon:
+        return Blocked(BlockCode.chunk_horizon, f"H={a.shape[0]} outside 0 < H <= {max_horizon}")
+    if tuple(a.shape[1:]) != tuple(spec.shape) or a.dtype.kind != "f" or chunk.action_type != spec.action_type:
+        return Blocked(BlockCode.chunk_schema, f"chunk {a.dtype}{list(a.shape)} '{chunk.action_type}' does not match {spec.action_type} {list(spec.shape)}")
+    stale = _stale_context(chunk, state, chunk_kind, env_steps)
+    if stale:
+        return Blocked(BlockCode.chunk_stale, stale)
+    if not np.isfinite(a).all():
+        return Blocked(BlockCode.chunk_nonfinite, f"{int((~np.isfinite(a)).sum())} non-finite values")
+    if (a < spec.minimum - BOUNDS_EPS).any() or (a > spec.maximum + BOUNDS_EPS).any():
+        return Blocked(BlockCode.chunk_bounds, "values outside the action bounds")
+    return None
+
+
+def _stale_context(chunk: ActionChunk, state: EpisodeState, chunk_kind: str, env_steps: int) -> str:
+    """Why the chunk is not tied to the current context ('' if it is)."""
+    store = state.store
+    art = store.get(chunk_kind)
+    if art is None or art.value is not chunk or not store.is_fresh(chunk_kind):
+        return f"the chunk is not the current fresh '{chunk_kind}'"
+    for kind, version in chunk.context:
+        if store.version(kind) != version or not store.is_fresh(kind):
+            return f"'{kind}' changed or went stale since the chunk was computed"
+        stamp = getattr(store.value(kind), "step", None)
+        if kind in store.dag.volatile and stamp is not None and stamp != env_steps:
+            return f"'{kind}' was captured at env step {stamp}, the env is at {env_steps}"
+    return ""

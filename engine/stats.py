@@ -1,0 +1,83 @@
+"""Per-episode counters, folded from events (an observer: it never changes the loop)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+from engine.events import (
+    ArtifactWritten,
+    ChunkExecuted,
+    DecisionBlocked,
+    DecisionMade,
+    Event,
+    FailureRecorded,
+    FaultInjected,
+    PhaseChanged,
+    SkillRan,
+)
+
+
+class EpisodeStats:
+    """Counts decisions, blocks by code, chunks, failures (agent vs infra), routes, transitions, verdicts."""
+
+    def __init__(self) -> None:
+        self.decisions = 0
+        self.blocked: Counter[str] = Counter()
+        self.chunks = 0
+        self.chunk_steps = 0
+        self.failures: Counter[str] = Counter()
+        self.infra: Counter[str] = Counter()
+        self.routes: Counter[str] = Counter()
+        self.transitions: Counter[str] = Counter()  # "source>trigger>dest"
+        self.phase_entries: Counter[str] = Counter()
+        self.skills: Counter[str] = Counter()
+        self.faults: Counter[str] = Counter()
+        self.verdicts: Counter[str] = Counter()
+
+    def on_event(self, ev: Event) -> None:
+        """Fold one event."""
+        t = type(ev)
+        if t is DecisionMade:
+            self.decisions += 1
+        elif t is DecisionBlocked:
+            self.blocked[ev.code] += 1  # type: ignore[attr-defined]
+        elif t is ChunkExecuted:
+            self.chunks += 1
+            self.chunk_steps += ev.executed  # type: ignore[attr-defined]
+        elif t is FailureRecorded:
+            (self.infra if ev.infra else self.failures)[ev.code] += 1  # type: ignore[attr-defined]
+        elif t is PhaseChanged:
+            self._transition(ev)  # type: ignore[arg-type]
+        elif t is SkillRan:
+            self.skills[f"{ev.skill}:{ev.status}"] += 1  # type: ignore[attr-defined]
+        elif t is FaultInjected:
+            self.faults[ev.kind] += 1  # type: ignore[attr-defined]
+        elif t is ArtifactWritten and ev.kind == "verification":  # type: ignore[attr-defined]
+            route = ev.summary.get("route") if isinstance(ev.summary, dict) else None  # type: ignore[attr-defined]
+            if route:
+                self.verdicts[route] += 1
+
+    def _transition(self, ev: PhaseChanged) -> None:
+        self.transitions[f"{ev.source}>{ev.trigger}>{ev.dest}"] += 1
+        self.phase_entries[ev.dest] += 1
+        if ev.route:
+            self.routes[ev.route] += 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form for summaries."""
+        return {
+            "decisions": self.decisions,
+            "blocked": sum(self.blocked.values()),
+            "blocked_by_code": dict(self.blocked),
+            "chunks": self.chunks,
+            "recoveries": self.phase_entries.get("recover", 0),
+            "infra_failures": sum(self.infra.values()),
+            "infra_by_code": dict(self.infra),
+            "agent_failures": sum(self.failures.values()),
+            "failures_by_code": dict(self.failures),
+            "routes": dict(self.routes),
+            "transitions": dict(self.transitions),
+            "verdicts": dict(self.verdicts),
+            "faults": dict(self.faults),
+        }

@@ -1,0 +1,118 @@
+"""Episode traces: one JSONL file per episode, appended and flushed event by event.
+
+The first line is the header (schema version, task, seed). Arrays larger than ``inline_max`` elements
+(camera frames) go to a sidecar folder ``<trace>.arrays/`` as ``.npy`` files and are referenced from the
+line. A killed process leaves a readable prefix: :func:`read_trace` skips a torn last line and says so.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from engine.errors import EskError
+from engine.events import SCHEMA_VERSION, ArtifactWritten, EpisodeStart, Event, event_from_dict
+from engine.values import decode, encode
+
+log = logging.getLogger(__name__)
+log.addHandler(logging.NullHandler())
+
+
+class TraceWriter:
+    """An observer writing every event of one episode to ``path`` as it happens."""
+
+    def __init__(self, path: str | Path, *, values: bool = True, inline_max: int = 256) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.arrays_dir = self.path.with_name(self.path.stem + ".arrays")
+        self.values = values
+        self.inline_max = inline_max
+        self._n_arrays = 0
+        self._file: IO[str] | None = self.path.open("w", encoding="utf-8")
+
+    def on_event(self, event: Event) -> None:
+        """Append one event and flush it to disk."""
+        if self._file is None:
+            return
+        data = event.to_dict()
+        if isinstance(event, ArtifactWritten):
+            data["value"] = encode(event.value, self._store_array, self.inline_max) if self.values else None
+        self._file.write(json.dumps(data, separators=(",", ":"), default=_fallback) + "\n")
+        self._file.flush()
+
+    def _store_array(self, array: np.ndarray) -> str:
+        self.arrays_dir.mkdir(exist_ok=True)
+        self._n_arrays += 1
+        name = f"{self._n_arrays:06d}.npy"
+        np.save(self.arrays_dir / name, np.ascontiguousarray(array), allow_pickle=False)
+        return f"{self.arrays_dir.name}/{name}"
+
+    def close(self) -> None:
+        """Close the file (further events are ignored)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def _fallback(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return repr(obj)
+
+
+@dataclass
+class Trace:
+    """A trace read back: the header, the typed events, and whether the file ended mid-line."""
+
+    path: Path
+    header: EpisodeStart
+    events: list[Event] = field(default_factory=list)
+    truncated: bool = False
+
+    def of_type(self, cls: type[Event]) -> list[Any]:
+        """Events of one type, in order."""
+        return [e for e in self.events if isinstance(e, cls)]
+
+    def value(self, event: ArtifactWritten) -> Any:
+        """Decode an artifact event's value, loading referenced arrays from the sidecar."""
+        return decode(event.value, self.path.parent)
+
+    @property
+    def end(self) -> Any:
+        """The episode's end event, or None if the episode did not finish (crash, kill)."""
+        from engine.events import EpisodeEnd
+
+        ends = self.of_type(EpisodeEnd)
+        return ends[-1] if ends else None
+
+
+def read_trace(path: str | Path) -> Trace:
+    """Load a trace into typed events. Raises :class:`EskError` for a missing header or a newer schema."""
+    path = Path(path)
+    lines = path.read_text(encoding="utf-8").split("\n")
+    tail = lines.pop()  # "" when the file ends with a newline
+    records: list[dict[str, Any]] = []
+    for i, line in enumerate(lines):
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError as e:
+            raise EskError(f"{path}:{i + 1}: not a JSON line ({e.msg})") from e
+    truncated = False
+    if tail:
+        try:
+            records.append(json.loads(tail))
+        except json.JSONDecodeError:
+            truncated = True  # the process died mid-write: keep the readable prefix
+    if not records or records[0].get("type") != "header":
+        raise EskError(f"{path}: no trace header on the first line")
+    header = event_from_dict(records[0])
+    if header.schema > SCHEMA_VERSION:  # type: ignore[attr-defined]
+        raise EskError(f"{path}: trace schema {header.schema} is newer than this reader ({SCHEMA_VERSION}); upgrade embodiedskills")  # type: ignore[attr-defined]
+    return Trace(path, header, [event_from_dict(r) for r in records[1:]], truncated)  # type: ignore[arg-type]

@@ -1,0 +1,29 @@
+"""Execute: ask the actor for one bounded chunk and hand it to the runtime, which checks ``R_act`` first."""
+
+from __future__ import annotations
+
+from engine.components import ActiveSubgoal, ActRequest, Observation
+from engine.errors import InfraFailure
+from engine.registry import SKILLS
+from engine.skill_context import SkillContext
+
+
+@SKILLS.register("execute_chunk")
+def execute_chunk(ctx: SkillContext) -> None:
+    """One chunk for the active subgoal (or, with ``conditioning: task``, for the whole instruction)."""
+    if ctx.actor is None:
+        raise InfraFailure("actor_unavailable", "no actor is configured")
+    active: ActiveSubgoal = ctx.read("subgoal")
+    obs: Observation = ctx.read("observation")
+    plan = ctx.read("plan")
+    horizon = int(ctx.params.get("horizon") or getattr(ctx.actor, "horizon", 16))
+    request = ActRequest(
+        instruction=ctx.instruction,
+        subgoal=None if ctx.params.get("conditioning", "subgoal") == "task" else active.subgoal,
+        observation=obs.data,
+        horizon=horizon,
+        world=ctx.env.world() if getattr(ctx.actor, "needs_world", False) else None,
+        plan=tuple(plan.subgoals) if plan is not None else (),
+    )
+    actions = ctx.actor.act(request)
+    ctx.write("execution_report", ctx.act(actions))

@@ -1,0 +1,55 @@
+"""Preflight: is the active subgoal ready for a physical action? (robot state, grounding, actor, time)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from engine.components import ActiveSubgoal, Observation
+from engine.errors import InfraFailure, SkillFailure
+from engine.registry import SKILLS
+from engine.skill_context import SkillContext
+
+
+@dataclass(frozen=True)
+class Readiness:
+    """The preflight report: every check by name, and whether all passed."""
+
+    passed: bool
+    checks: dict[str, bool] = field(default_factory=dict)
+    failed: str | None = None
+
+    def summary(self) -> dict[str, object]:
+        """Compact form."""
+        return {"passed": self.passed, "failed": self.failed}
+
+
+#: Failure code for each check, in the order they are reported.
+_CODES = {
+    "robot_state_ok": "robot_state_invalid",
+    "subgoal_grounded": "subgoal_unknown",
+    "time_left": "time_exhausted",
+    "actor_available": "actor_unavailable",
+}
+
+
+@SKILLS.register("check_readiness")
+def check_readiness(ctx: SkillContext) -> None:
+    """Run the preflight checks and write the readiness report; raise the first failure's code."""
+    active: ActiveSubgoal = ctx.read("subgoal")
+    obs: Observation = ctx.read("observation")
+    entities = ctx.env.entities()
+    unbound = set(ctx.params.get("allow_unbound", ()))
+    checks = {
+        "robot_state_ok": all(np.isfinite(v).all() for v in obs.features.values() if np.asarray(v).dtype.kind == "f"),
+        "subgoal_grounded": all(a in entities or a in unbound for a in active.subgoal.args),
+        "time_left": ctx.env.steps < ctx.env.max_steps,
+        "actor_available": ctx.actor is not None and bool(ctx.actor.available()),
+    }
+    failed = next((name for name, ok in checks.items() if not ok), None)
+    ctx.write("readiness", Readiness(failed is None, checks, failed))
+    if failed == "actor_available":
+        raise InfraFailure(_CODES[failed], "the actor cannot serve requests")
+    if failed is not None:
+        raise SkillFailure(_CODES[failed], f"preflight check '{failed}' failed for '{active.subgoal.text}'")

@@ -1,0 +1,52 @@
+"""Recover: turn failure evidence into a revised execution context and a safe re-entry route."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from engine.components import ActiveSubgoal, Plan
+from engine.registry import SKILLS
+from engine.skill_context import SkillContext, SkillResult
+
+#: Strategies, each taken through the loop route of the same name.
+STRATEGIES = ("retry", "regrasp", "replan", "reobserve", "skip", "abort")
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What recovery decided: the strategy, the failure it answers, and subgoals to insert."""
+
+    strategy: str
+    code: str
+    insert: tuple[str, ...] = ()
+    source: str = ""
+
+    def summary(self) -> dict[str, object]:
+        """Compact form."""
+        return {"strategy": self.strategy, "code": self.code, "insert": list(self.insert)}
+
+
+@SKILLS.register("recover")
+def recover(ctx: SkillContext) -> SkillResult:
+    """Map the latest failure code to a strategy (``params.strategies``, with a ``default``) and route there."""
+    failure = ctx.last_failure
+    code = failure.code if failure else "unknown"
+    strategies = dict(ctx.params.get("strategies", {}))
+    strategy = strategies.get(code, strategies.get("default", "retry"))
+    insert: tuple[str, ...] = ()
+    if strategy == "regrasp":
+        insert = regrasp_subgoals(ctx.read("plan"), ctx.read("subgoal"), ctx.params.get("regrasp_from", "approach"))
+        if not insert:
+            strategy = "retry"  # nothing earlier to redo: try the subgoal again
+    ctx.write("recovery", Recovery(strategy, code, insert, failure.source if failure else ""))
+    return SkillResult(route=strategy)
+
+
+def regrasp_subgoals(plan: Plan, active: ActiveSubgoal, from_verb: str) -> tuple[str, ...]:
+    """The subgoals from the last ``from_verb`` on the active subgoal's object up to (not including) it."""
+    obj = active.subgoal.object
+    for j in range(active.index, -1, -1):
+        sg = plan.subgoals[j]
+        if sg.verb == from_verb and sg.object == obj:
+            return tuple(s.text for s in plan.subgoals[j : active.index])
+    return ()

@@ -1,0 +1,41 @@
+"""Shared fixtures: built-in registrations, composing configs the way the CLI does, toy-world loops."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from engine.plugins import load_builtins  # noqa: E402
+
+load_builtins()
+
+TOY = ["task=toy_pick", "env=toy", "actor=toy_expert", "verifier=toy_oracle"]
+
+
+def compose(overrides: list[str] | None = None) -> dict[str, Any]:
+    """The resolved config dict for ``overrides``, composed exactly as ``esk`` composes it."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+    from omegaconf import OmegaConf
+
+    with initialize_config_module(config_module="conf", version_base="1.3"):
+        cfg = hydra_compose("config", overrides=list(overrides or []))
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
+def validated(overrides: list[str] | None = None) -> Any:
+    """Compose and validate."""
+    from engine.config import validate_config
+
+    return validate_config(compose(overrides))
+
+
+@pytest.fixture
+def toy() -> Iterator[Any]:
+    """A validated toy-world config (no simulator)."""
+    yield validated(TOY)

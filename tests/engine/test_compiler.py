@@ -1,0 +1,181 @@
+"""Every static check of the compiler, with its literal message, and the default loop's snapshot."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from engine.compiler import compile_loop
+from engine.config import validate_model
+from engine.errors import ConfigError
+from engine.spec import LoopSpec
+from tests.conftest import compose
+
+SNAPSHOT = Path(__file__).parent.parent / "snapshots" / "default_loop.json"
+
+
+def mini() -> dict[str, Any]:
+    """A two-phase loop small enough to break one thing at a time."""
+    return {
+        "artifacts": {"x": {}, "y": {"depends_on": ["x"]}},
+        "skills": {
+            "make_x": {"phase": "a", "fn": "noop", "writes": ["x"]},
+            "make_y": {"phase": "b", "fn": "noop", "reads": ["x"], "writes": ["y"], "routes": ["done"]},
+        },
+        "phases": {"a": {"skills": ["make_x"], "exit": ["x"]}, "b": {"skills": ["make_y"], "exit": ["y"], "next": None}},
+        "routes": {"done": {"to": "FINISH"}},
+        "finish": {"from": ["b"]},
+        "budgets": {"steps": 10},
+    }
+
+
+def build(data: dict[str, Any]):  # type: ignore[no-untyped-def]
+    return compile_loop(validate_model(LoopSpec, data, "loop"), "loop")
+
+
+def broken(change) -> dict[str, Any]:  # type: ignore[no-untyped-def]
+    data = mini()
+    change(data)
+    return data
+
+
+CASES = {
+    "unknown skill fn": (
+        lambda d: d["skills"]["make_x"].update(fn="noopp"),
+        "loop.skills.make_x.fn: unknown skill 'noopp'; did you mean 'noop'?",
+    ),
+    "unknown predicate": (
+        lambda d: d["skills"]["make_y"].update(requires=[{"readines_passed": {}}]),
+        "loop.skills.make_y.requires[0].readines_passed: unknown predicate 'readines_passed'; did you mean 'readiness_passed'?",
+    ),
+    "bad predicate arguments": (
+        lambda d: d["skills"]["make_y"].update(requires=[{"fresh": {"knd": "x"}}]),
+        "loop.skills.make_y.requires[0].fresh: bad arguments {'knd': 'x'}",
+    ),
+    "unknown phase of a skill": (
+        lambda d: d["skills"]["make_x"].update(phase="aa"),
+        "loop.skills.make_x.phase: unknown phase 'aa'; did you mean 'a'?",
+    ),
+    "unknown artifact in reads": (
+        lambda d: d["skills"]["make_y"].update(reads=["xx"]),
+        "loop.skills.make_y.reads[0]: unknown artifact kind 'xx'; did you mean 'x'?",
+    ),
+    "read that no skill produces": (
+        lambda d: (d["artifacts"].update(z={}), d["skills"]["make_y"].update(reads=["x", "z"])),
+        "loop.skills.make_y.reads[1]: skill 'make_y' reads 'z', which no skill in the loop's phases writes; add a skill that writes 'z' to a phase, or drop the read",
+    ),
+    "exit evidence the phase cannot produce": (
+        lambda d: d["phases"]["a"].update(exit=["y"]),
+        "loop.phases.a.exit[0]: exit evidence 'y' cannot be produced in phase 'a': none of its skills ['make_x'] writes it",
+    ),
+    "route to an unknown phase": (
+        lambda d: d["routes"]["done"].update(to="FINSH"),
+        "loop.routes.done.to: unknown phase 'FINSH'; did you mean 'FINISH'?",
+    ),
+    "skill route that is not declared": (
+        lambda d: d["skills"]["make_y"].update(routes=["done", "retry"]),
+        "loop.skills.make_y.routes[1]: unknown route 'retry'",
+    ),
+    "failure routed to an undeclared route": (
+        lambda d: d["skills"]["make_y"].update(failures={"boom": {"route": "recover"}}),
+        "loop.skills.make_y.failures.boom.route: unknown route 'recover'",
+    ),
+    "unreachable phase": (
+        lambda d: d["phases"].update(c={"skills": [], "next": None}),
+        "loop.phases.c: phase 'c' is unreachable from 'a'",
+    ),
+    "finish unreachable": (
+        lambda d: (d["finish"].update({"from": []}), d["skills"]["make_y"].update(routes=[])),
+        "loop.finish: FinishRun is unreachable: no reachable phase accepts finish and no route goes to FINISH",
+    ),
+    "depends_on cycle": (
+        lambda d: d["artifacts"]["x"].update(depends_on=["y"]),
+        "loop.artifacts.x.depends_on: depends_on has a cycle: x -> y -> x",
+    ),
+    "loop path without a budget": (
+        lambda d: d["phases"]["b"].update(next="a"),
+        "loop.routes: the loop path a -> b -> a is bounded by no budget (unbounded transitions: advance)",
+    ),
+    "skill listed in the wrong phase": (
+        lambda d: d["phases"]["a"].update(skills=["make_x", "make_y"]),
+        "loop.phases.a.skills[1]: skill 'make_y' is declared for phase b, not 'a'; move it to loop.phases.b.skills, or add 'a' to loop.skills.make_y.phase",
+    ),
+    "no steps budget": (
+        lambda d: d.update(budgets={"chunks": 3}),
+        "loop.budgets: no 'steps' budget; add budgets.steps",
+    ),
+    "unknown budget": (
+        lambda d: d["routes"]["done"].update(budget="retries"),
+        "loop.routes.done.budget: unknown budget 'retries'",
+    ),
+    "fallback without a budget": (
+        lambda d: d["routes"]["done"].update(on_exhausted="done"),
+        "loop.routes.done.on_exhausted: on_exhausted without a budget",
+    ),
+    "chunks stored in an undeclared artifact": (
+        lambda d: d["skills"]["make_y"].update(chunk={"max_horizon": 8}),
+        "loop.skills.make_y.chunk.artifact: chunks are stored as 'action_chunk', which the skill does not write",
+    ),
+    "payload default outside its range": (
+        lambda d: d["skills"]["make_x"].update(payload={"n": {"type": "int", "default": 9, "max": 3}}),
+        "loop.skills.make_x.payload.n.default: default 9 does not satisfy its own schema",
+    ),
+    "unknown key in a skill": (
+        lambda d: d["skills"]["make_x"].update(write=["x"]),
+        "loop.skills.make_x.write: unknown key; did you mean 'writes'?",
+    ),
+}
+
+
+def test_mini_loop_compiles() -> None:
+    c = build(mini())
+    assert c.order == ("a", "b")
+    assert {(e.trigger, e.source, e.dest) for e in c.edges} == {("advance", "a", "b"), ("finish", "b", "FINISH"), ("route_done", "b", "FINISH")}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_static_check(name: str) -> None:
+    change, message = CASES[name]
+    with pytest.raises(ConfigError) as err:
+        build(broken(change))
+    assert err.value.one_line().startswith(message), err.value.one_line()
+
+
+def test_following_the_advice_fixes_the_error() -> None:
+    data = broken(lambda d: d["phases"]["a"].update(skills=["make_x", "make_y"]))
+    with pytest.raises(ConfigError, match="move it to loop.phases.b.skills"):
+        build(data)
+    data["phases"]["a"]["skills"] = ["make_x"]
+    data["phases"]["b"]["skills"] = ["make_y"]
+    build(data)
+
+
+def default_loop() -> LoopSpec:
+    return validate_model(LoopSpec, compose()["loop"], "loop")
+
+
+def test_default_loop_snapshot() -> None:
+    """The compiled default machine as sorted JSON: a YAML change shows up as a readable diff."""
+    snap = json.dumps(compile_loop(default_loop()).snapshot(), indent=2, sort_keys=True) + "\n"
+    if os.environ.get("UPDATE_SNAPSHOTS") or not SNAPSHOT.exists():
+        SNAPSHOT.write_text(snap)
+    assert snap == SNAPSHOT.read_text(), "compiled default loop changed: rerun with UPDATE_SNAPSHOTS=1 and review the diff"
+
+
+def test_default_loop_shape() -> None:
+    c = compile_loop(default_loop())
+    assert c.order == ("observe", "plan", "preflight", "execute", "verify", "recover")
+    assert set(c.skills["verify_progress"].routes) == {"advance", "continue", "reobserve", "replan", "recover", "finish"}
+    assert c.dag.dependents["observation"] == ("action_chunk", "execution_report", "grounding", "readiness", "verification", "world_state")
+    assert c.skills["execute_chunk"].max_horizon == 32
+
+
+def test_spec_is_not_mutated_by_compile() -> None:
+    data = copy.deepcopy(mini())
+    build(data)
+    assert data == mini()
