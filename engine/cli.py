@@ -52,13 +52,14 @@ def check_app(cfg: DictConfig) -> None:
     t0 = time.perf_counter()
     v, _ = resolve(cfg)
     ms = (time.perf_counter() - t0) * 1000
-    console = Console()
+    console = wide_console()
     for table in contract_tables(v.compiled):
         console.print(table)
     c = v.compiled
     console.print(
         f"[green]ok[/]: loop '{c.spec.name}' — {len(c.order)} phases, {len(c.skills)} skills, {len(c.routes)} routes, "
-        f"{len(c.edges)} transitions; task '{v.app.task.get('name', '?')}' on env '{v.app.env.name}'; validated and compiled in {ms:.0f} ms"
+        f"{len(c.edges)} transitions; task '{v.app.task.get('name', '?')}' on env '{v.app.env.name}'; validated and compiled in {ms:.0f} ms",
+        soft_wrap=True,
     )
 
 
@@ -94,7 +95,7 @@ def run_app(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(resolved)), encoding="utf-8")
-    console = Console()
+    console = wide_console()
     live = v.app.run.progress if v.app.run.progress is not None else console.is_terminal
     n = v.app.run.episodes
     console.print(f"esk run: task [bold]{v.app.task.get('name')}[/] ({v.app.env.name}), {n} episode(s) from seed {v.app.seed}, ablation {v.app.ablation.get('name', 'full')} → {out}")
@@ -103,6 +104,12 @@ def run_app(cfg: DictConfig) -> float:
     console.print(summary_table(summary))
     console.print(f"summary: {out / 'summary.json'}")
     return float(summary["success_rate"])
+
+
+def wide_console() -> Console:
+    """A console; when stdout is no terminal (logs, CI) tables get 140 columns instead of 80."""
+    console = Console()
+    return console if console.is_terminal else Console(width=140)
 
 
 VERBS = {"check": check_app, "graph": graph_app, "run": run_app}

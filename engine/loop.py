@@ -349,11 +349,11 @@ class AgentLoop:
     def write(self, state: EpisodeState, kind: str, value: Any, producer: str) -> Any:
         """Store an artifact and announce it (and whatever it made stale)."""
         store = state.store
-        has_dependents = bool(store.dag.dependents.get(kind))
-        before = store.fresh_kinds() if has_dependents else frozenset()
+        dependents = store.dag.dependents.get(kind, ())
+        before = frozenset(k for k in dependents if store.is_fresh(k))
         art = store.write(kind, value, producer, state.step)
         self._emit(ArtifactWritten(state.step, kind=kind, version=art.version, producer=producer, deps=dict(art.deps), world=art.world, summary=summarize(value), value=value))
-        if has_dependents:
+        if before:
             stale = store.stale_after(kind, before)
             if stale:
                 self._emit(Invalidated(state.step, cause=kind, stale=list(stale)))
@@ -362,7 +362,7 @@ class AgentLoop:
     def discard(self, state: EpisodeState, kind: str, producer: str) -> None:
         """Remove an artifact and announce it (and whatever went stale)."""
         store = state.store
-        before = store.fresh_kinds()
+        before = frozenset(k for k in store.dag.dependents.get(kind, ()) if store.is_fresh(k))
         store.discard(kind)
         self._emit(ArtifactDiscarded(state.step, kind=kind, producer=producer))
         stale = store.stale_after(kind, before)

@@ -40,9 +40,11 @@ class PhaseMachine:
             ignore_invalid_triggers=False,
             queued=False,
         )
+        self._triggers: dict[str, set[str]] = {}
         for edge in compiled.edges:
             cond = conditions.get(edge.trigger)
             self.machine.add_transition(edge.trigger, edge.source, edge.dest, conditions=[cond] if cond else [])
+            self._triggers.setdefault(edge.source, set()).add(edge.trigger)
         self.start = compiled.start
 
     @property
@@ -56,10 +58,10 @@ class PhaseMachine:
 
     def fire(self, trigger: str) -> bool:
         """Fire ``trigger``; True if the transition happened, False if its condition refused it."""
-        if trigger not in self.machine.get_triggers(self.model.state):
+        if trigger not in self._triggers.get(self.model.state, ()):
             raise EskError(f"no transition '{trigger}' from phase '{self.model.state}' (compiled graph and runtime disagree)")
         return bool(self.model.trigger(trigger))  # type: ignore[attr-defined]
 
     def triggers(self) -> list[str]:
         """Triggers defined from the current state."""
-        return sorted(self.machine.get_triggers(self.model.state))
+        return sorted(self._triggers.get(self.model.state, ()))

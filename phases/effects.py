@@ -45,6 +45,14 @@ def skip_subgoal(ctx: EffectContext) -> str | None:
     return _move_on(ctx, "skipped")
 
 
+@EFFECTS.register("complete_subgoal", writes=("plan",), bounded=True)
+def complete_subgoal(ctx: EffectContext) -> None:
+    """Mark the active subgoal done (the verifier judged the last one complete: the run finishes)."""
+    plan, active = ctx.read("plan"), ctx.read("subgoal")
+    if plan is not None and active is not None and plan.status[active.index] != "done":
+        ctx.write("plan", plan.with_status(active.index, "done"))
+
+
 @EFFECTS.register("retry_subgoal", writes=("subgoal",))
 def retry_subgoal(ctx: EffectContext) -> None:
     """Start the active subgoal over: a new version, so its chunk budget and dependents reset."""

@@ -61,7 +61,7 @@ skills:
     failures:
       actor_unavailable: {infra: true, route: recover}
       subgoal_unknown: {route: replan}
-      time_exhausted: {route: finish}
+      time_exhausted: {doc: "the episode's time is up; the loop ends by itself"}
       robot_state_invalid: {route: reobserve}
   execute_chunk:
     phase: execute
@@ -120,7 +120,7 @@ routes:                              # verifier and recovery outcomes -> where t
   reobserve: {to: observe, budget: reobserves, on_exhausted: recover}
   replan:    {to: plan, effect: discard_plan, budget: replans, on_exhausted: abort}
   recover:   {to: recover, budget: recoveries, on_exhausted: abort}
-  finish:    {to: FINISH}
+  finish:    {to: FINISH, effect: complete_subgoal}           # the last subgoal is done
   retry:     {to: preflight, effect: retry_subgoal}            # same subgoal, fresh chunk budget
   regrasp:   {to: preflight, effect: insert_subgoals}
   skip:      {to: preflight, effect: skip_subgoal}

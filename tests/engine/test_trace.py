@@ -1,0 +1,60 @@
+"""Trace files: header, flushing, array sidecar, torn last line, schema check."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from engine.errors import EskError
+from engine.events import ArtifactWritten, EpisodeStart, SkillRan
+from engine.trace import TraceWriter, read_trace
+
+
+def test_events_are_on_disk_as_soon_as_they_happen(tmp_path: Path) -> None:
+    w = TraceWriter(tmp_path / "t.jsonl")
+    w.on_event(EpisodeStart(0, task="t", seed=4))
+    w.on_event(SkillRan(1, phase="observe", skill="capture_observation"))
+    lines = (tmp_path / "t.jsonl").read_text().splitlines()  # before close
+    assert json.loads(lines[0])["type"] == "header" and json.loads(lines[0])["schema"] == 1
+    assert json.loads(lines[1])["skill"] == "capture_observation"
+    w.close()
+
+
+def test_large_arrays_go_to_the_sidecar_by_reference(tmp_path: Path) -> None:
+    w = TraceWriter(tmp_path / "t.jsonl", inline_max=16)
+    image = np.arange(84 * 84 * 3, dtype=np.uint8).reshape(84, 84, 3)
+    w.on_event(EpisodeStart(0))
+    w.on_event(ArtifactWritten(1, kind="observation", value={"image": image, "small": np.ones(3)}))
+    w.close()
+    line = (tmp_path / "t.jsonl").read_text().splitlines()[1]
+    assert len(line) < 400 and "__array_ref__" in line
+    trace = read_trace(tmp_path / "t.jsonl")
+    value = trace.value(trace.events[0])
+    assert np.array_equal(value["image"], image) and value["image"].dtype == np.uint8
+    assert np.array_equal(value["small"], np.ones(3))
+
+
+def test_a_torn_last_line_leaves_a_readable_prefix(tmp_path: Path) -> None:
+    w = TraceWriter(tmp_path / "t.jsonl")
+    w.on_event(EpisodeStart(0))
+    w.on_event(SkillRan(1, skill="a"))
+    w.close()
+    with (tmp_path / "t.jsonl").open("a") as f:
+        f.write('{"type": "skill", "step": 2, "sk')  # the process died mid-write
+    trace = read_trace(tmp_path / "t.jsonl")
+    assert trace.truncated and [e.skill for e in trace.events] == ["a"]
+
+
+def test_newer_schema_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "t.jsonl").write_text(json.dumps({"type": "header", "step": 0, "schema": 99}) + "\n")
+    with pytest.raises(EskError, match="schema 99 is newer"):
+        read_trace(tmp_path / "t.jsonl")
+
+
+def test_missing_header_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "t.jsonl").write_text(json.dumps({"type": "skill", "step": 0}) + "\n")
+    with pytest.raises(EskError, match="no trace header"):
+        read_trace(tmp_path / "t.jsonl")
