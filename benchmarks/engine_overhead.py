@@ -28,7 +28,7 @@ from engine.spec import LoopSpec  # noqa: E402
 from engine.testing import ToyEnv  # noqa: E402
 from engine.trace import TraceWriter  # noqa: E402
 
-TOY = ["task=toy_pick", "env=toy", "actor=toy_expert", "verifier=toy_oracle"]
+TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
 
 def compose(overrides: list[str]) -> dict[str, Any]:

@@ -9,6 +9,7 @@ defaults:
   - verifier: oracle
   - planner: template
   - ablation: full
+  - override hydra/launcher: joblib   # sweeps (-m) use every core; hydra/launcher=basic runs them one by one
   - _self_
 
 seed: 0            # episode i uses seed + i
@@ -28,15 +29,26 @@ graph:
   out: null
   overlay: null    # a run or sweep dir: label transitions with visit counts from its traces
 
+report:
+  dir: null        # `esk report DIR` sets it
+  out: null        # default: DIR/report
+  pages: 20        # episode viewer pages (HTML) to write
+  plots: true
+
 hydra:
   job:
     name: esk
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [run.episodes, run.progress, run.resume, hydra.launcher.n_jobs]  # so a resumed sweep finds its dirs
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}   # give a fixed dir to resume an interrupted sweep
     subdir: ${hydra.job.override_dirname}
+  launcher:
+    n_jobs: -1     # joblib: all cores
   help:
     app_name: esk
     header: "esk — EmbodiedSkills: a guarded, YAML-declared agent loop over low-level policies"

@@ -3,6 +3,7 @@
 - ``esk check``: compose, validate, compile; print the contract table. Exit 0, or 2 with one line.
 - ``esk graph graph.format=mermaid|dot|svg|png|json graph.out=PATH [graph.overlay=RUN_OR_SWEEP_DIR]``
 - ``esk run [run.episodes=N] [seed=S] [task=NAME] …``: episodes into the Hydra run dir.
+- ``esk report DIR``: a run or sweep dir → report.md, report.json, plots, episode viewer pages.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ verbs:
   check   compose, validate and compile the config; print the skill contracts
   graph   export the compiled phase machine (graph.format=mermaid|dot|svg|png|json graph.out=PATH)
   run     run run.episodes episodes (episode i uses seed+i) into a Hydra run dir
+  report  aggregate a run or sweep dir into tables, plots and episode pages: esk report DIR
 
 Every verb is a Hydra app: `esk run --help`, `esk run --cfg job`, `esk run -m task=a,b seed=0,1`.
 """
@@ -39,6 +41,7 @@ Every verb is a Hydra app: `esk run --help`, `esk run --cfg job`, `esk run -m ta
 
 def resolve(cfg: DictConfig) -> tuple[Validated, dict[str, Any]]:
     """The composed config as a resolved dict, validated end to end."""
+    load_all()  # again: launcher workers (joblib, submitit, ray) start in fresh processes
     resolved = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(resolved, dict)  # a primary config is always a mapping
     return validate_config(resolved), resolved
@@ -112,7 +115,16 @@ def wide_console() -> Console:
     return console if console.is_terminal else Console(width=140)
 
 
-VERBS = {"check": check_app, "graph": graph_app, "run": run_app}
+@hydra.main(**CONFIG)
+def report_app(cfg: DictConfig) -> None:
+    """``esk report DIR``."""
+    from engine.report_writer import write_report
+
+    v, _ = resolve(cfg)
+    write_report(v.app.report, wide_console())
+
+
+VERBS = {"check": check_app, "graph": graph_app, "run": run_app, "report": report_app}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -130,7 +142,9 @@ def main(argv: list[str] | None = None) -> None:
         load_all()
     except EskError as e:
         die(EXIT_CONFIG, f"esk: config error: {e}")
-    quiet = _QUIET if verb in ("check", "graph") else []
+    quiet = _QUIET if verb in ("check", "graph", "report") else []
+    if verb == "report" and rest and "=" not in rest[0] and not rest[0].startswith("-"):
+        rest = [f"report.dir={rest[0]}", *rest[1:]]  # esk report DIR
     sys.argv = [f"esk-{verb}", *quiet, *rest]
     VERBS[verb]()
 

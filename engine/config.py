@@ -70,6 +70,15 @@ class GraphSpec(Strict):
     overlay: str | None = Field(None, description="a run or sweep dir whose traces give visit/block counts")
 
 
+class ReportSpec(Strict):
+    """What ``esk report DIR`` writes."""
+
+    dir: str | None = Field(None, description="the run or sweep dir to aggregate (the positional DIR)")
+    out: str | None = Field(None, description="where to write; default DIR/report")
+    pages: int = Field(20, ge=0, description="episode viewer pages to write (0: none)")
+    plots: bool = True
+
+
 class AppConfig(Strict):
     """The composed config of every verb."""
 
@@ -86,7 +95,7 @@ class AppConfig(Strict):
     seed: int = 0
     ablation: dict[str, Any] = Field({}, description="which ablation this config is (set by conf/ablation)")
     experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
-    report: dict[str, Any] = Field({}, description="options of esk report")
+    report: ReportSpec = ReportSpec()
 
 
 @dataclass(frozen=True)

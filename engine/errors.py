@@ -33,6 +33,10 @@ class ConfigError(EskError):
         self.hint = hint
         super().__init__(self.one_line())
 
+    def __reduce__(self) -> tuple[object, ...]:
+        # picklable, so an error raised in a launcher's worker process reaches the parent intact
+        return (_rebuild_config_error, (type(self), self.path, self.message, self.value, self.hint))
+
     def one_line(self) -> str:
         """The error as the CLI prints it: a single line."""
         where = f"{self.path}: " if self.path else ""
@@ -40,6 +44,10 @@ class ConfigError(EskError):
         if self.hint:
             text += f"; {self.hint}"
         return " ".join(text.split())
+
+
+def _rebuild_config_error(cls: type[ConfigError], path: str, message: str, value: Any, hint: str) -> ConfigError:
+    return cls(path, message, value=value, hint=hint)
 
 
 class RegistryError(ConfigError):
@@ -66,8 +74,18 @@ class SkillFailure(EskError):
 
     def __init__(self, code: str, message: str = "", **evidence: Any) -> None:
         self.code = code
+        self.message = message
         self.evidence = evidence
         super().__init__(f"{code}: {message}" if message else code)
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (_rebuild_failure, (type(self), self.code, self.message, self.evidence))
+
+
+def _rebuild_failure(cls: type[SkillFailure], code: str, message: str, evidence: dict[str, Any]) -> SkillFailure:
+    if cls is ChunkRejected:
+        return ChunkRejected(evidence.get("block_code", code), message)
+    return cls(code, message, **evidence)
 
 
 class InfraFailure(SkillFailure):

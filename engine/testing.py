@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from engine.components import ActionSpec, ActRequest, Subgoal, Verdict, VerifyRequest
 from engine.errors import ConfigError, InfraFailure, SkillFailure, did_you_mean
-from engine.registry import ACTORS, ENVS, SKILLS, VERIFIERS
+from engine.registry import ENVS, SKILLS, VERIFIERS
 from engine.skill_context import SkillContext, SkillResult
 
 DT = 0.05  # distance per step at full speed
@@ -159,6 +159,14 @@ class ToyEnv:
     def close(self) -> None:
         """Nothing to release."""
 
+    def make_expert(self, horizon: int) -> ToyExpert:
+        """This world's scripted expert (``actor=expert`` on the toy world)."""
+        return ToyExpert(horizon)
+
+    def make_oracle(self, **params: Any) -> ToyOracle:
+        """This world's oracle verifier (``verifier=oracle`` on the toy world)."""
+        return ToyOracle()
+
 
 def _target(world: ToyWorld, sg: Subgoal) -> tuple[np.ndarray, float]:
     """Where the gripper should go for a subgoal, and the grip command."""
@@ -294,11 +302,6 @@ class _ToyEnvParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-class _ToyExpertParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    horizon: int = Field(8, gt=0)
-
-
 class _QueueParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     verdicts: list[str] = []
@@ -309,18 +312,6 @@ class _QueueParams(BaseModel):
 def make_toy_env(params: _ToyEnvParams, task: ToyTaskSpec) -> ToyEnv:
     """The toy 2-D world."""
     return ToyEnv(task)
-
-
-@ACTORS.register("toy_expert", params=_ToyExpertParams)
-def make_toy_expert(params: _ToyExpertParams, env: Any) -> ToyExpert:
-    """The toy world's exact expert."""
-    return ToyExpert(params.horizon)
-
-
-@VERIFIERS.register("toy_oracle", params=_ToyEnvParams, routes=("advance", "continue", "recover", "finish"))
-def make_toy_oracle(params: _ToyEnvParams, env: Any) -> ToyOracle:
-    """The toy world's oracle."""
-    return ToyOracle()
 
 
 @VERIFIERS.register("queue", params=_QueueParams)

@@ -12,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from engine.registry import ACTORS, PLANNERS, VERIFIERS
 from policies.planners import TemplatePlanner
+from policies.schedule import ScheduleVerifier
 
 
 class _Params(BaseModel):
@@ -30,6 +31,15 @@ class OracleParams(_Params):
     max_chunks: PositiveInt = Field(12, description="chunks on one subgoal before it reports no progress")
 
 
+class ScheduleParams(_Params):
+    """Chunks per subgoal verb for the schedule verifier (no_verify / one_chunk ablations)."""
+
+    chunks: dict[str, PositiveInt] = Field({}, description="reference chunks per subgoal verb")
+    default: PositiveInt = Field(2, description="reference chunks for verbs not listed")
+    fill: bool = Field(False, description="share the episode's whole budget (max_steps // horizon chunks) in proportion")
+    horizon: PositiveInt = Field(16, description="the actor's chunk length, for fill")
+
+
 @PLANNERS.register("template", params=_Params)
 def make_template_planner(params: _Params, env: Any) -> TemplatePlanner:
     """The task's plan template as the plan."""
@@ -38,7 +48,10 @@ def make_template_planner(params: _Params, env: Any) -> TemplatePlanner:
 
 @ACTORS.register("expert", params=ExpertParams)
 def make_expert(params: ExpertParams, env: Any) -> Any:
-    """The subgoal-conditioned scripted expert (privileged state, open-loop chunks)."""
+    """The subgoal-conditioned scripted expert (privileged state, open-loop chunks); a world with its own
+    privileged expert (``env.make_expert``, e.g. the toy world) provides it."""
+    if hasattr(env, "make_expert"):
+        return env.make_expert(params.horizon)
     from policies.expert import ScriptedExpert
 
     actor = ScriptedExpert(env, horizon_default=params.horizon)
@@ -48,7 +61,15 @@ def make_expert(params: ExpertParams, env: Any) -> Any:
 
 @VERIFIERS.register("oracle", params=OracleParams, routes=("advance", "continue", "recover", "finish"))
 def make_oracle(params: OracleParams, env: Any) -> Any:
-    """Subgoal completion read from physics."""
+    """Subgoal completion read from physics (or from the world's own ``env.make_oracle``)."""
+    if hasattr(env, "make_oracle"):
+        return env.make_oracle(max_chunks=params.max_chunks)
     from policies.oracle import OracleVerifier
 
     return OracleVerifier(env, max_chunks=params.max_chunks)
+
+
+@VERIFIERS.register("schedule", params=ScheduleParams, routes=("advance", "continue", "finish"))
+def make_schedule(params: ScheduleParams, env: Any) -> ScheduleVerifier:
+    """Advance after a fixed number of chunks, judging nothing."""
+    return ScheduleVerifier(params.chunks, params.default, fill=params.fill, max_steps=getattr(env, "max_steps", 0), horizon=params.horizon)

@@ -14,7 +14,7 @@ from engine.plugins import load_builtins  # noqa: E402
 
 load_builtins()
 
-TOY = ["task=toy_pick", "env=toy", "actor=toy_expert", "verifier=toy_oracle"]
+TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
 
 def compose(overrides: list[str] | None = None) -> dict[str, Any]:

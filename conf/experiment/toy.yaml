@@ -1,7 +1,7 @@
 # @package _global_
-# The toy world end to end, no simulator: `esk run +experiment=toy`.
+# The toy world end to end, no simulator: `esk run +experiment=toy` (or task=toy_sort env=toy).
 defaults:
   - override /task: toy_pick
   - override /env: toy
-  - override /actor: toy_expert
-  - override /verifier: toy_oracle
+actor:
+  horizon: 8

@@ -1,2 +1,0 @@
-name: toy_expert
-horizon: 8

@@ -1,1 +1,0 @@
-name: toy_oracle

@@ -1,0 +1,169 @@
+"""Aggregate a run or sweep dir (every ``summary.json`` under it) into a task × ablation report.
+
+Terminal success alone hides why an agent fails, so next to the success table the report gives the
+diagnostics the paper asks for: subgoal progress, blocked decisions by code, low-level failures by code,
+verification errors (the verifier said finish, the evaluator said no), recoveries, infrastructure
+failures, and time split into env / actor / verifier / scheduler / engine.
+
+Episodes are de-duplicated by (config hash, seed), so a resumed or re-run sweep never counts one twice.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from engine.errors import EskError
+
+#: Ablations in the paper's order; any others follow alphabetically.
+ABLATION_ORDER = ("full", "no_verify", "no_subtask", "one_chunk")
+TIME_PARTS = ("env", "actor", "verifier", "scheduler", "planner", "engine")
+
+
+@dataclass
+class Cell:
+    """All episodes of one (task, ablation)."""
+
+    task: str
+    ablation: str
+    rows: dict[tuple[str, int], dict[str, Any]] = field(default_factory=dict)  # (config hash, seed) -> row
+    runs: set[str] = field(default_factory=set)
+
+    def add(self, run_dir: Path, summary: dict[str, Any]) -> None:
+        """Fold in one run's episodes (a repeated (config, seed) replaces, never adds)."""
+        self.runs.add(str(run_dir))
+        for row in summary.get("episodes", []):
+            self.rows[(summary.get("config_hash", ""), int(row["seed"]))] = {**row, "run_dir": str(run_dir)}
+
+    def stats(self) -> dict[str, Any]:
+        """Success and diagnostics of the cell."""
+        rows = list(self.rows.values())
+        n = len(rows)
+        wins = sum(bool(r["success"]) for r in rows)
+        progress = [r["subgoals_done"] / r["subgoals_total"] for r in rows if r.get("subgoals_total")]
+        times: Counter[str] = Counter()
+        for r in rows:
+            times.update({k: v for k, v in r.get("time_s", {}).items() if k in TIME_PARTS})
+        return {
+            "episodes": n,
+            "successes": wins,
+            "success_rate": wins / n if n else 0.0,
+            "subgoal_progress": sum(progress) / len(progress) if progress else 0.0,
+            "mean_env_steps": sum(r["env_steps"] for r in rows) / n if n else 0.0,
+            "mean_chunks": sum(r["chunks"] for r in rows) / n if n else 0.0,
+            "recoveries": sum(r["recoveries"] for r in rows),
+            "blocked": sum(r["blocked"] for r in rows),
+            "blocked_by_code": _sum_counts(rows, "blocked_by_code"),
+            "failures_by_code": _sum_counts(rows, "failures_by_code"),
+            "infra_failures": sum(r["infra_failures"] for r in rows),
+            "infra_by_code": _sum_counts(rows, "infra_by_code"),
+            "verification_errors": sum(1 for r in rows if r.get("reason") == "finish" and not r["success"]),
+            "time_s": {k: round(times[k], 3) for k in TIME_PARTS},
+            "wall_s": round(sum(r["wall_s"] for r in rows), 3),
+            "runs": len(self.runs),
+        }
+
+
+def _sum_counts(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
+    total: Counter[str] = Counter()
+    for r in rows:
+        total.update(r.get(key, {}))
+    return dict(sorted(total.items()))
+
+
+def find_summaries(root: str | Path) -> list[Path]:
+    """Every summary.json under a run or sweep dir."""
+    root = Path(root)
+    if not root.is_dir():
+        raise EskError(f"{root}: no such run or sweep directory")
+    found = sorted(p for p in root.rglob("summary.json") if "report" not in p.parts)
+    if not found:
+        raise EskError(f"{root}: no summary.json below it (is it a run or sweep dir of `esk run`?)")
+    return found
+
+
+def collect(root: str | Path) -> dict[tuple[str, str], Cell]:
+    """Cells keyed by (task, ablation)."""
+    cells: dict[tuple[str, str], Cell] = {}
+    for path in find_summaries(root):
+        try:
+            summary = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as e:
+            raise EskError(f"{path}: unreadable summary ({e})") from e
+        key = (summary.get("task", "?"), summary.get("ablation", "full"))
+        cells.setdefault(key, Cell(*key)).add(path.parent, summary)
+    return cells
+
+
+def _ordered(names: set[str]) -> list[str]:
+    known = [a for a in ABLATION_ORDER if a in names]
+    return known + sorted(names - set(known))
+
+
+def build_report(root: str | Path) -> dict[str, Any]:
+    """The report as JSON: cells, macro averages per ablation, diagnostics totals."""
+    cells = collect(root)
+    tasks = sorted({t for t, _ in cells})
+    ablations = _ordered({a for _, a in cells})
+    table = {t: {a: cells[(t, a)].stats() for a in ablations if (t, a) in cells} for t in tasks}
+    macro = {}
+    for a in ablations:
+        rates = [table[t][a]["success_rate"] for t in tasks if a in table[t]]
+        macro[a] = sum(rates) / len(rates) if rates else 0.0
+    totals = {a: _totals([table[t][a] for t in tasks if a in table[t]]) for a in ablations}
+    return {"root": str(root), "tasks": tasks, "ablations": ablations, "cells": table, "macro": macro, "totals": totals}
+
+
+def _totals(stats: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {"episodes": sum(s["episodes"] for s in stats), "successes": sum(s["successes"] for s in stats)}
+    for key in ("recoveries", "blocked", "infra_failures", "verification_errors"):
+        out[key] = sum(s[key] for s in stats)
+    for key in ("blocked_by_code", "failures_by_code", "infra_by_code"):
+        c: Counter[str] = Counter()
+        for s in stats:
+            c.update(s[key])
+        out[key] = dict(sorted(c.items()))
+    times: Counter[str] = Counter()
+    for s in stats:
+        times.update(s["time_s"])
+    out["time_s"] = {k: round(times[k], 3) for k in TIME_PARTS}
+    progress = [s["subgoal_progress"] for s in stats]
+    out["subgoal_progress"] = sum(progress) / len(progress) if progress else 0.0
+    return out
+
+
+def to_markdown(report: dict[str, Any]) -> str:
+    """report.md: the success table with macro averages, then the diagnostics."""
+    abl = report["ablations"]
+    lines = [f"# Report: {report['root']}", "", "## Success rate (%) by task and ablation", ""]
+    lines.append("| task | " + " | ".join(abl) + " |")
+    lines.append("|---|" + "---:|" * len(abl))
+    for t in report["tasks"]:
+        cells = report["cells"][t]
+        lines.append(f"| {t} | " + " | ".join(_pct(cells.get(a)) for a in abl) + " |")
+    lines.append("| **macro avg.** | " + " | ".join(f"**{100 * report['macro'][a]:.1f}**" for a in abl) + " |")
+    lines += ["", "## Diagnostics (all tasks)", ""]
+    lines.append("| ablation | episodes | subgoal progress | recoveries | blocked | verification errors | infra failures | failures by code | blocked by code |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---|---|")
+    for a in abl:
+        tot = report["totals"][a]
+        lines.append(
+            f"| {a} | {tot['episodes']} | {100 * tot['subgoal_progress']:.1f}% | {tot['recoveries']} | {tot['blocked']} | {tot['verification_errors']} | "
+            f"{tot['infra_failures']} | {_codes(tot['failures_by_code'])} | {_codes(tot['blocked_by_code'])} |"
+        )
+    lines += ["", "## Time (s, summed over episodes)", "", "| ablation | " + " | ".join(TIME_PARTS) + " |", "|---|" + "---:|" * len(TIME_PARTS)]
+    for a in abl:
+        times = report["totals"][a]["time_s"]
+        lines.append(f"| {a} | " + " | ".join(f"{times[k]:.2f}" for k in TIME_PARTS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _pct(stats: dict[str, Any] | None) -> str:
+    return "–" if stats is None else f"{100 * stats['success_rate']:.0f} (n={stats['episodes']})"
+
+
+def _codes(counts: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in counts.items()) or "–"

@@ -1,0 +1,84 @@
+"""esk report: known numbers from a hand-built sweep, no double counting, resumable sweeps, plots."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from engine.report import build_report, to_markdown
+from engine.report_writer import write_report
+from engine.config import ReportSpec
+from rich.console import Console
+from tests.engine.test_cli import esk
+
+
+def row(seed: int, success: bool, **extra: Any) -> dict[str, Any]:
+    base = {"episode": seed, "seed": seed, "success": success, "reason": "finish", "env_steps": 100, "decisions": 50, "blocked": 1, "chunks": 6,
+            "recoveries": 1, "infra_failures": 0, "agent_failures": 0, "subgoals_done": 2 if success else 1, "subgoals_total": 2, "wall_s": 1.0,
+            "time_s": {"env": 0.5, "actor": 0.2, "verifier": 0.1, "scheduler": 0.01, "engine": 0.05},
+            "blocked_by_code": {"stale_input": 1}, "failures_by_code": {} if success else {"object_dropped": 1}, "infra_by_code": {}}
+    base.update(extra)
+    return base
+
+
+def write_run(root: Path, name: str, task: str, ablation: str, rows: list[dict[str, Any]], chash: str = "h1") -> None:
+    d = root / name
+    d.mkdir(parents=True)
+    (d / "summary.json").write_text(json.dumps({"task": task, "ablation": ablation, "config_hash": chash, "episodes": rows}))
+
+
+def sweep(tmp_path: Path) -> Path:
+    root = tmp_path / "sweep"
+    write_run(root, "a_full", "lift", "full", [row(0, True), row(1, True), row(2, True), row(3, False)])
+    write_run(root, "a_nov", "lift", "no_verify", [row(0, True), row(1, False)])
+    write_run(root, "b_full", "place", "full", [row(0, True), row(1, False)])
+    write_run(root, "b_nov", "place", "no_verify", [row(0, False), row(1, False)])
+    write_run(root, "b_nov_again", "place", "no_verify", [row(1, False)])  # a re-run of seed 1: not a new episode
+    return root
+
+
+def test_report_numbers_from_a_hand_built_sweep(tmp_path: Path) -> None:
+    rep = build_report(sweep(tmp_path))
+    assert rep["tasks"] == ["lift", "place"] and rep["ablations"] == ["full", "no_verify"]
+    assert rep["cells"]["lift"]["full"]["success_rate"] == 0.75
+    assert rep["cells"]["place"]["no_verify"]["episodes"] == 2  # de-duplicated
+    assert rep["macro"] == {"full": (0.75 + 0.5) / 2, "no_verify": (0.5 + 0.0) / 2}
+    tot = rep["totals"]["full"]
+    assert tot["episodes"] == 6 and tot["failures_by_code"] == {"object_dropped": 2} and tot["blocked_by_code"] == {"stale_input": 6}
+    assert tot["time_s"]["env"] == 3.0 and tot["verification_errors"] == 2  # said finish, evaluator said no
+    md = to_markdown(rep)
+    assert "| lift | 75 (n=4) | 50 (n=2) |" in md and "| **macro avg.** | **62.5** | **25.0** |" in md
+
+
+def test_report_writes_json_markdown_and_plots(tmp_path: Path) -> None:
+    root = sweep(tmp_path)
+    write_report(ReportSpec(dir=str(root), pages=0), Console(file=open("/dev/null", "w")))
+    out = root / "report"
+    assert json.loads((out / "report.json").read_text())["macro"]["full"] == 0.625
+    for name in ("success_by_ablation", "success_by_task", "time_breakdown"):
+        assert (out / "plots" / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_of_a_missing_dir_is_a_config_error() -> None:
+    code, _, err = esk("report", "/no/such/dir")
+    assert code == 2 and err == "esk: config error: report.dir: '/no/such/dir' is not a directory; give the run or sweep dir of `esk run` (it holds summary.json files)\n"
+
+
+def test_interrupted_sweep_resumes_without_losing_or_double_counting(tmp_path: Path) -> None:
+    args = ["-m", "+experiment=toy", "task=toy_pick,toy_sort", "run.episodes=3", f"hydra.sweep.dir={tmp_path}", "hydra/launcher=basic"]
+    assert esk("run", *args)[0] == 0
+    summaries = sorted(tmp_path.rglob("summary.json"))
+    assert len(summaries) == 2
+    # interrupt: the second run lost its last two episodes (as if killed after episode 0)
+    s = json.loads(summaries[1].read_text())
+    s["episodes"] = s["episodes"][:1]
+    s["complete"] = False
+    summaries[1].write_text(json.dumps(s))
+    code, out, _ = esk("run", *args)
+    assert code == 0 and out.count("(from a previous run)") == 3 + 1
+    for p in summaries:
+        s = json.loads(p.read_text())
+        assert s["complete"] and [e["seed"] for e in s["episodes"]] == [0, 1, 2]
+    rep = build_report(tmp_path)
+    assert all(rep["cells"][t]["full"]["episodes"] == 3 for t in ("toy_pick", "toy_sort"))
