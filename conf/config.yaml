@@ -9,7 +9,7 @@ defaults:
   - verifier: oracle
   - planner: template
   - ablation: full
-  - override hydra/launcher: joblib   # sweeps (-m) use every core; hydra/launcher=basic runs them one by one
+  - override hydra/launcher: local    # sweeps (-m) use every core (joblib); hydra/launcher=basic runs them one by one
   - _self_
 
 seed: 0            # episode i uses seed + i
@@ -47,8 +47,6 @@ hydra:
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}   # give a fixed dir to resume an interrupted sweep
     subdir: ${hydra.job.override_dirname}
-  launcher:
-    n_jobs: -1     # joblib: all cores
   help:
     app_name: esk
     header: "esk — EmbodiedSkills: a guarded, YAML-declared agent loop over low-level policies"
