@@ -22,7 +22,7 @@ run:
   trace:
     enabled: true
     values: true   # store artifact values (observations, chunks) for training, not only summaries
-    inline_max: 256
+    inline_max: 4  # arrays with more elements go to the binary sidecar <trace>.arrays
 
 graph:
   format: mermaid  # mermaid | dot | svg | png | json

@@ -76,6 +76,7 @@ class ArtifactStore:
         self._current: dict[str, Artifact] = {}
         self._versions: dict[str, int] = dict.fromkeys(dag.kinds, 0)
         self._consistent_cache: dict[str, bool] = {}
+        self._fresh_cache: dict[str, bool] = {}
         self.world = 0
         self.world_at: int | None = None  # env step of the last physical change
 
@@ -88,6 +89,7 @@ class ArtifactStore:
         art = Artifact(kind, self._versions[kind], value, producer, step, deps, self.world)
         self._current[kind] = art
         self._consistent_cache.clear()
+        self._fresh_cache.clear()
         return art
 
     def restore(self, art: Artifact) -> None:
@@ -96,16 +98,19 @@ class ArtifactStore:
         self._versions[art.kind] = art.version
         self.world = max(self.world, art.world)
         self._consistent_cache.clear()
+        self._fresh_cache.clear()
 
     def discard(self, kind: str) -> None:
         """Remove the current artifact of ``kind`` (its dependents go stale: their input is gone)."""
         if self._current.pop(kind, None) is not None:
             self._consistent_cache.clear()
+            self._fresh_cache.clear()
 
     def world_changed(self, at: int | None = None) -> None:
         """The world changed (a chunk ran, ending at env step ``at``): volatile artifacts from before are stale."""
         self.world += 1
         self.world_at = at
+        self._fresh_cache.clear()
 
     def get(self, kind: str) -> Artifact | None:
         """The current artifact of ``kind`` (fresh or not), or None."""
@@ -127,10 +132,13 @@ class ArtifactStore:
 
     def is_fresh(self, kind: str) -> bool:
         """Whether ``kind`` exists, is computed from current versions, and (if volatile) the world is unchanged."""
+        cached = self._fresh_cache.get(kind)
+        if cached is not None:
+            return cached
         art = self._current.get(kind)
-        if art is None or (kind in self.dag.volatile and not self._after_last_change(art)):
-            return False
-        return self._consistent(kind)
+        fresh = art is not None and (kind not in self.dag.volatile or self._after_last_change(art)) and self._consistent(kind)
+        self._fresh_cache[kind] = fresh
+        return fresh
 
     def _after_last_change(self, art: Artifact) -> bool:
         """A volatile artifact is current iff captured after the last physical change (by its stamp, if any)."""

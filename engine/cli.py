@@ -127,6 +127,30 @@ def report_app(cfg: DictConfig) -> None:
 VERBS = {"check": check_app, "graph": graph_app, "run": run_app, "report": report_app}
 
 
+#: Hydra's flags that take a value (``--config-dir DIR``); ``--info`` takes one only from its choices.
+_VALUE_FLAGS = {"--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn", "--cfg", "-c", "--package", "-p", "--experimental-rerun"}
+_INFO_VALUES = {"all", "config", "defaults", "defaults-tree", "plugins", "searchpath"}
+
+
+def split_args(args: list[str]) -> tuple[list[str], list[str]]:
+    """Separate Hydra's flags (with their values) from overrides: argparse needs the flags first."""
+    flags: list[str] = []
+    overrides: list[str] = []
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        if not arg.startswith("-"):
+            overrides.append(arg)
+        else:
+            flags.append(arg)
+            nxt = args[i + 1] if i + 1 < len(args) else None
+            if nxt is not None and (arg in _VALUE_FLAGS or (arg in ("--info", "-i") and nxt in _INFO_VALUES)):
+                flags.append(nxt)
+                i += 1
+        i += 1
+    return flags, overrides
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -142,9 +166,10 @@ def main(argv: list[str] | None = None) -> None:
         load_all()
     except EskError as e:
         die(EXIT_CONFIG, f"esk: config error: {e}")
+    flags, overrides = split_args(rest)
+    if verb == "report" and overrides and "=" not in overrides[0]:
+        overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
     quiet = _QUIET if verb in ("check", "graph", "report") else []
-    if verb == "report" and rest and "=" not in rest[0] and not rest[0].startswith("-"):
-        rest = [f"report.dir={rest[0]}", *rest[1:]]  # esk report DIR
-    sys.argv = [f"esk-{verb}", *quiet, *rest]
+    sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]
     VERBS[verb]()
 

@@ -40,7 +40,7 @@ class TraceSpec(Strict):
 
     enabled: bool = True
     values: bool = Field(True, description="store artifact values (observations, chunks), not only summaries")
-    inline_max: PositiveInt = Field(256, description="arrays with more elements go to the sidecar folder")
+    inline_max: int = Field(4, ge=0, description="arrays with more elements go to the binary sidecar <trace>.arrays")
 
 
 class RunSpec(Strict):
@@ -136,7 +136,7 @@ def validate_config(data: Mapping[str, Any]) -> Validated:
 
 def _validate_task(app: AppConfig) -> Any:
     task = dict(app.task)
-    world = task.pop("world", None)
+    world = task.pop("world", None) or next((n for n in ENVS if ENVS.entry(n).meta.get("default_world")), None)
     if world is not None and world != app.env.name:
         raise ConfigError("task.world", f"task '{task.get('name', '?')}' is for env '{world}', but env is '{app.env.name}'", value=world, hint=f"add env={world} to the command line")
     validator = ENVS.entry(app.env.name).meta.get("validate_task")

@@ -80,7 +80,11 @@ class EnvView:
 
     def world(self) -> Any:
         """Privileged simulator state, for oracle components."""
-        return self._loop.env.world()
+        t0 = time.perf_counter()
+        try:
+            return self._loop.env.world()
+        finally:
+            self._loop.timers["env"] += time.perf_counter() - t0
 
     def entities(self) -> Mapping[str, str]:
         """Named things in the scene."""

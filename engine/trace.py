@@ -1,8 +1,9 @@
 """Episode traces: one JSONL file per episode, appended and flushed event by event.
 
-The first line is the header (schema version, task, seed). Arrays larger than ``inline_max`` elements
-(camera frames) go to a sidecar folder ``<trace>.arrays/`` as ``.npy`` files and are referenced from the
-line. A killed process leaves a readable prefix: :func:`read_trace` skips a torn last line and says so.
+The first line is the header (schema version, task, seed). Arrays larger than ``inline_max`` elements go
+to an append-only binary sidecar ``<trace>.arrays`` and are referenced from the line by offset, dtype and
+shape (writing raw bytes is ~20x cheaper than printing floats as JSON, and exact). A killed process leaves
+a readable prefix of both: :func:`read_trace` skips a torn last line and says so.
 """
 
 from __future__ import annotations
@@ -26,13 +27,15 @@ log.addHandler(logging.NullHandler())
 class TraceWriter:
     """An observer writing every event of one episode to ``path`` as it happens."""
 
-    def __init__(self, path: str | Path, *, values: bool = True, inline_max: int = 256) -> None:
+    def __init__(self, path: str | Path, *, values: bool = True, inline_max: int = 4) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.arrays_dir = self.path.with_name(self.path.stem + ".arrays")
+        self.arrays_path = arrays_path(self.path)
         self.values = values
         self.inline_max = inline_max
-        self._n_arrays = 0
+        self._arrays: IO[bytes] | None = None
+        self._pending: list[bytes] = []
+        self._offset = 0
         self._file: IO[str] | None = self.path.open("w", encoding="utf-8")
 
     def on_event(self, event: Event) -> None:
@@ -42,21 +45,39 @@ class TraceWriter:
         data = event.to_dict()
         if isinstance(event, ArtifactWritten):
             data["value"] = encode(event.value, self._store_array, self.inline_max) if self.values else None
-        self._file.write(json.dumps(data, separators=(",", ":"), default=_fallback) + "\n")
+            if self._pending:  # the arrays reach the disk before the line that references them
+                assert self._arrays is not None
+                self._arrays.write(b"".join(self._pending))
+                self._arrays.flush()
+                self._pending.clear()
+        self._file.write(_ENCODER.encode(data) + "\n")
         self._file.flush()
 
-    def _store_array(self, array: np.ndarray) -> str:
-        self.arrays_dir.mkdir(exist_ok=True)
-        self._n_arrays += 1
-        name = f"{self._n_arrays:06d}.npy"
-        np.save(self.arrays_dir / name, np.ascontiguousarray(array), allow_pickle=False)
-        return f"{self.arrays_dir.name}/{name}"
+    def _store_array(self, array: np.ndarray) -> dict[str, Any]:
+        if self._arrays is None:
+            self._arrays = self.arrays_path.open("wb")
+        data = np.ascontiguousarray(array)
+        ref = {"__array_ref__": self.arrays_path.name, "offset": self._offset, "dtype": data.dtype.str, "shape": list(data.shape)}
+        self._pending.append(data.tobytes())
+        self._offset += data.nbytes
+        return ref
 
     def close(self) -> None:
         """Close the file (further events are ignored)."""
         if self._file is not None:
             self._file.close()
             self._file = None
+        if self._arrays is not None:
+            self._arrays.close()
+            self._arrays = None
+
+
+_ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False, default=lambda o: _fallback(o))
+
+
+def arrays_path(trace_path: Path) -> Path:
+    """The binary sidecar next to a trace file."""
+    return trace_path.with_name(trace_path.stem + ".arrays")
 
 
 def _fallback(obj: Any) -> Any:
@@ -75,6 +96,7 @@ class Trace:
     header: EpisodeStart
     events: list[Event] = field(default_factory=list)
     truncated: bool = False
+    _sidecar: np.ndarray | None = field(default=None, repr=False)
 
     def of_type(self, cls: type[Event]) -> list[Any]:
         """Events of one type, in order."""
@@ -82,7 +104,15 @@ class Trace:
 
     def value(self, event: ArtifactWritten) -> Any:
         """Decode an artifact event's value, loading referenced arrays from the sidecar."""
-        return decode(event.value, self.path.parent)
+        return decode(event.value, self._load)
+
+    def _load(self, ref: dict[str, Any]) -> np.ndarray:
+        if self._sidecar is None:
+            self._sidecar = np.fromfile(self.path.parent / ref["__array_ref__"], dtype=np.uint8)
+        dtype = np.dtype(ref["dtype"])
+        count = int(np.prod(ref["shape"])) if ref["shape"] else 1
+        start = int(ref["offset"])
+        return self._sidecar[start : start + count * dtype.itemsize].view(dtype).reshape(ref["shape"]).copy()
 
     @property
     def end(self) -> Any:

@@ -6,7 +6,6 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from enum import Enum
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,23 +52,25 @@ def _summarize_array(a: np.ndarray) -> Any:
     return f"array{list(a.shape)}:{a.dtype}"
 
 
-def encode(value: Any, store_array: Callable[[np.ndarray], str] | None, inline_max: int) -> Any:
+def encode(value: Any, store_array: Callable[[np.ndarray], dict[str, Any]] | None, inline_max: int) -> Any:
     """JSON form of ``value``; arrays above ``inline_max`` elements go through ``store_array`` (a reference)."""
+    if isinstance(value, np.ndarray):
+        if value.size <= inline_max or store_array is None:
+            return {"__array__": value.tolist(), "dtype": value.dtype.str, "shape": list(value.shape)}
+        return store_array(value)
     if value is None or isinstance(value, bool | int | float | str):
         return value
+    if isinstance(value, dict):
+        return {str(k): encode(v, store_array, inline_max) for k, v in value.items()}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out: dict[str, Any] = {"__type__": type(value).__name__}
+        for f in dataclasses.fields(value):
+            out[f.name] = encode(getattr(value, f.name), store_array, inline_max)
+        return out
     if isinstance(value, Enum):
         return value.value
     if isinstance(value, np.generic):
         return value.item()
-    if isinstance(value, np.ndarray):
-        if value.size <= inline_max or store_array is None:
-            return {"__array__": value.tolist(), "dtype": str(value.dtype), "shape": list(value.shape)}
-        return {"__array_ref__": store_array(value), "dtype": str(value.dtype), "shape": list(value.shape)}
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {"__type__": type(value).__name__}
-        for f in dataclasses.fields(value):
-            out[f.name] = encode(getattr(value, f.name), store_array, inline_max)
-        return out
     if isinstance(value, Mapping):
         return {str(k): encode(v, store_array, inline_max) for k, v in value.items()}
     if isinstance(value, list | tuple | set | frozenset):
@@ -77,16 +78,15 @@ def encode(value: Any, store_array: Callable[[np.ndarray], str] | None, inline_m
     return {"__repr__": repr(value)[:SUMMARY_STR]}
 
 
-def decode(data: Any, base: Path | None = None) -> Any:
-    """Inverse of :func:`encode` up to types: dataclasses come back as dicts, arrays as numpy arrays."""
+def decode(data: Any, load: Callable[[dict[str, Any]], np.ndarray] | None = None) -> Any:
+    """Inverse of :func:`encode` up to types: dataclasses come back as dicts, arrays as numpy arrays
+    (references are resolved with ``load``; without it they stay references)."""
     if isinstance(data, list):
-        return [decode(v, base) for v in data]
+        return [decode(v, load) for v in data]
     if not isinstance(data, dict):
         return data
     if "__array__" in data:
         return np.asarray(data["__array__"], dtype=data["dtype"]).reshape(data["shape"])
     if "__array_ref__" in data:
-        if base is None:
-            return data
-        return np.load(base / data["__array_ref__"], allow_pickle=False)
-    return {k: decode(v, base) for k, v in data.items()}
+        return data if load is None else load(data)
+    return {k: decode(v, load) for k, v in data.items()}

@@ -77,6 +77,7 @@ skills:
       chunk_rejected: {route: recover}
       actor_unavailable: {infra: true, route: recover}
       physics_diverged: {infra: true, route: abort}
+      skill_exception: {infra: true, route: recover, doc: "the actor (or the skill) crashed"}
   verify_progress:
     phase: verify
     fn: verify_progress
@@ -87,6 +88,7 @@ skills:
     routes: [advance, continue, reobserve, replan, recover, finish]
     failures:
       verifier_unavailable: {infra: true, route: recover}
+      skill_exception: {infra: true, route: recover, doc: "the verifier (or the skill) crashed"}
   recover:
     phase: recover
     fn: recover

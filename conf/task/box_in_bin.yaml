@@ -1,5 +1,6 @@
 # Put the box into the open bin (a fixed container with 5 cm walls).
 name: box_in_bin
+max_steps: 320  # room for one re-grasp after a drop (a single pick-and-place takes ~190 steps)
 instruction: put the box in the bin
 scene:
   props:

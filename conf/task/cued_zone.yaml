@@ -1,6 +1,7 @@
 # Memory: a coloured cue lights up for the first 8 control steps (0.32 s), then goes dark; the box must go to
 # the zone of the cue's colour. The cue is gone long before the box is carried.
 name: cued_zone
+max_steps: 320  # room for one re-grasp after a drop (a single pick-and-place takes ~190 steps)
 instruction: put the box in the zone whose colour the cue showed
 scene:
   props:

@@ -2,7 +2,7 @@
 # above 250 (16 subgoals).
 name: sort_by_color
 instruction: put each object in the zone of its colour
-max_steps: 600
+max_steps: 800
 scene:
   props:
     red_box: {shape: box, size: [0.02, 0.02, 0.02], rgba: [0.9, 0.15, 0.15, 1], mass: 0.05}

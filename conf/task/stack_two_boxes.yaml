@@ -1,5 +1,6 @@
 # Stack the red box on the blue box.
 name: stack_two_boxes
+max_steps: 320  # room for one re-grasp after a drop (a single pick-and-place takes ~190 steps)
 instruction: put the red box on top of the blue box
 scene:
   props:

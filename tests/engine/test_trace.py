@@ -30,7 +30,7 @@ def test_large_arrays_go_to_the_sidecar_by_reference(tmp_path: Path) -> None:
     w.on_event(ArtifactWritten(1, kind="observation", value={"image": image, "small": np.ones(3)}))
     w.close()
     line = (tmp_path / "t.jsonl").read_text().splitlines()[1]
-    assert len(line) < 400 and "__array_ref__" in line
+    assert len(line) < 400 and "__array_ref__" in line and (tmp_path / "t.arrays").stat().st_size == image.nbytes
     trace = read_trace(tmp_path / "t.jsonl")
     value = trace.value(trace.events[0])
     assert np.array_equal(value["image"], image) and value["image"].dtype == np.uint8

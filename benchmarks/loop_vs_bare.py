@@ -1,0 +1,106 @@
+"""The full loop against bare stepping of the same env with the same action sequence, side by side.
+
+    .venv/bin/python benchmarks/loop_vs_bare.py [--tasks lift_brick place_brick] [--seeds 5] [--vision]
+
+For each episode: run the loop (scripted expert, oracle verifier, rule scheduler, trace written to a temp
+dir, as `esk run` does) while recording every action that reaches the simulator; then reset the same env
+to the same seed and step those actions with nothing else. Resets are excluded from both. Reported, as
+medians over episodes measured in this one run:
+
+- ``loop/bare``: everything the loop does (engine, observation capture, trace, expert, oracle) over stepping;
+- ``engine/bare``: the runtime alone — guards, invalidation, context, trace, machine — over stepping
+  (loop time minus the env's, the actor's and the verifier's own time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from engine.config import validate_config  # noqa: E402
+from engine.plugins import load_builtins  # noqa: E402
+from engine.runner import build_loop  # noqa: E402
+from engine.trace import TraceWriter  # noqa: E402
+
+
+def compose(overrides: list[str]) -> dict[str, Any]:
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+    from omegaconf import OmegaConf
+
+    with initialize_config_module(config_module="conf", version_base="1.3"):
+        return OmegaConf.to_container(hydra_compose("config", overrides=overrides), resolve=True)  # type: ignore[return-value]
+
+
+class Recording:
+    """Wraps the env's step to keep the actions and time the stepping alone."""
+
+    def __init__(self, env: Any) -> None:
+        self.env, self.actions, self.step_s = env, [], 0.0
+        self._step = env.step
+        env.step = self.step
+
+    def step(self, action: Any) -> None:
+        self.actions.append(action.copy())
+        t0 = time.perf_counter()
+        self._step(action)
+        self.step_s += time.perf_counter() - t0
+
+
+def one(loop: Any, env: Any, seed: int, tmp: Path) -> dict[str, float]:
+    rec = Recording(env)
+    writer = TraceWriter(tmp / f"s{seed}.jsonl")
+    result = loop.run_episode(seed, observers=[writer])
+    writer.close()
+    env.step = rec._step
+    reset_s = _time_reset(env, seed)
+    loop_s = result.wall_s - reset_s
+    t0 = time.perf_counter()
+    for a in rec.actions:
+        env.step(a)
+    bare_s = time.perf_counter() - t0
+    t = result.timers
+    engine_s = loop_s - (t.get("env", 0.0) - reset_s) - t.get("actor", 0.0) - t.get("verifier", 0.0)
+    return {"loop": loop_s, "bare": bare_s, "engine": engine_s, "steps": len(rec.actions), "success": float(result.success)}
+
+
+def _time_reset(env: Any, seed: int) -> float:
+    t0 = time.perf_counter()
+    env.reset(seed)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", default=["lift_brick", "put_box_in_zone"])
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--vision", action="store_true")
+    args = parser.parse_args()
+    load_builtins()
+    print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}; medians over {args.seeds} episodes; resets excluded) ==")
+    print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'engine/bare':>12s} {'success':>8s}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for task in args.tasks:
+            overrides = [f"task={task}"] + (["env.vision=true"] if args.vision else [])
+            loop, c = build_loop(validate_config(compose(overrides)))
+            loop.run_episode(10_000)  # warm-up: first-call costs are not the loop's
+            rows = [one(loop, c.env, s, Path(tmp)) for s in range(args.seeds)]
+            med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+            ratio = statistics.median(r["loop"] / r["bare"] - 1 for r in rows)
+            eng = statistics.median(r["engine"] / r["bare"] for r in rows)
+            wins = sum(r["success"] for r in rows)
+            print(f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:+10.1%} {eng:12.1%} {wins:4.0f}/{len(rows)}")
+            c.env.close()
+
+
+if __name__ == "__main__":
+    main()
