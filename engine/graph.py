@@ -12,6 +12,7 @@ import math
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 from pathlib import Path
 
 from engine.compiled import CompiledLoop
@@ -64,10 +65,22 @@ def _edge_label(trigger: str) -> str:
     return {"advance": "AdvanceStage", "finish": "FinishRun"}.get(trigger, trigger.removeprefix("route_"))
 
 
+def _drawn(c: CompiledLoop, ov: Overlay | None) -> list[Any]:
+    """Edges worth drawing: FinishRun edges are folded into a note when every phase accepts FinishRun
+    (unless an overlay shows one was taken)."""
+    everywhere = all(p.finish_allowed for p in c.phases.values())
+    keep = [e for e in c.edges if not (everywhere and e.trigger == "finish" and not (ov and ov.transitions[(e.source, e.trigger, e.dest)]))]
+    return sorted(keep, key=lambda e: (c.states.index(e.source), e.trigger, e.dest))
+
+
+def _finish_note(c: CompiledLoop) -> str:
+    return "FinishRun is accepted in every phase (G_finish)" if all(p.finish_allowed for p in c.phases.values()) else ""
+
+
 def to_mermaid(c: CompiledLoop, ov: Overlay | None = None) -> str:
     """``stateDiagram-v2`` text."""
     lines = ["stateDiagram-v2", f"    [*] --> {c.start}"]
-    for e in sorted(c.edges, key=lambda e: (c.states.index(e.source), e.trigger, e.dest)):
+    for e in _drawn(c, ov):
         label = _edge_label(e.trigger)
         if ov is not None:
             label += f" ×{ov.transitions[(e.source, e.trigger, e.dest)]}"
@@ -79,17 +92,20 @@ def to_mermaid(c: CompiledLoop, ov: Overlay | None = None) -> str:
         for p in c.order:
             if ov.decisions[p]:
                 lines.append(f"    note right of {p}: {ov.decisions[p]} decisions, {ov.blocked[p]} blocked ({ov.block_rate(p):.0%})")
+    if _finish_note(c):
+        lines.append(f"    note left of {c.start}: {_finish_note(c)}")
     return "\n".join(lines) + "\n"
 
 
 def to_dot(c: CompiledLoop, ov: Overlay | None = None) -> str:
     """Graphviz DOT text."""
-    lines = ["digraph loop {", "  rankdir=LR;", '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb", fontname="Helvetica"];', '  edge [fontname="Helvetica", fontsize=10];']
+    title = _finish_note(c) + (f"; overlay of {ov.episodes} episodes" if ov is not None else "")
+    lines = ["digraph loop {", "  rankdir=LR;", f'  label="{title}"; labelloc=b; fontname="Helvetica"; fontsize=11;', '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb", fontname="Helvetica"];', '  edge [fontname="Helvetica", fontsize=10];']
     lines.append('  start [shape=point, width=0.15, fillcolor=black];')
     lines.append(f'  start -> "{c.start}";')
     for s in c.states:
         if s in TERMINALS:
-            lines.append(f'  "{s}" [shape=doublecircle, fillcolor="{"#dff5e1" if s == "FINISH" else "#fbe3e3"}"];')
+            lines.append(f'  "{s}" [shape=doublecircle, label="{s}", fontsize=10, fillcolor="{"#dff5e1" if s == "FINISH" else "#fbe3e3"}"];')
             continue
         skills = ", ".join(c.phases[s].skills)
         extra = ""
@@ -99,7 +115,7 @@ def to_dot(c: CompiledLoop, ov: Overlay | None = None) -> str:
             lines.append(f'  "{s}" [label="{s}\\n[{skills}]{extra}", fillcolor="{_heat(rate)}"];')
         else:
             lines.append(f'  "{s}" [label="{s}\\n[{skills}]"];')
-    for e in sorted(c.edges, key=lambda e: (e.source, e.trigger, e.dest)):
+    for e in _drawn(c, ov):
         attrs = [f'label="{_edge_label(e.trigger)}"', "style=dashed" if e.trigger.startswith("route_") else "style=solid"]
         if ov is not None:
             n = ov.transitions[(e.source, e.trigger, e.dest)]
