@@ -1,0 +1,241 @@
+"""The dm_control env adapter: :class:`ManipulationEnv` implements ``engine.components.EnvAdapter``.
+
+One composer environment per adapter, compiled once and reused across resets
+(``recompile_mjcf_every_episode=False``); physics is always read through the composer environment, so no
+reference outlives a reset. Camera images are rendered on demand in :meth:`ManipulationEnv.observe`
+rather than after every control step.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+from dm_control import composer  # noqa: E402
+from dm_control.rl import control  # noqa: E402
+
+from engine.components import ActionSpec  # noqa: E402
+from engine.errors import InfraFailure  # noqa: E402
+from envs import predicates  # noqa: E402
+from envs.builtin import build_builtin  # noqa: E402
+from envs.perturb import perturb  # noqa: E402
+from envs.render import apply_render_quality, observation_settings  # noqa: E402
+from envs.scene import build_scene  # noqa: E402
+from envs.snapshot import Snapshotter  # noqa: E402
+from envs.task_spec import TaskSpec, task_entities, validate_task  # noqa: E402
+from envs.tasks import load_task  # noqa: E402
+from envs.world import Body, Region, WorldState  # noqa: E402
+
+logger = logging.getLogger(__name__)
+logger.addHandler(logging.NullHandler())
+
+#: Beyond these magnitudes the state counts as diverged even if MuJoCo did not complain.
+_MAX_QVEL = 1e4
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """Indices and gains a kinematic planner needs (the compiled model is reused, so these stay valid)."""
+
+    model: Any
+    arm_qpos: np.ndarray
+    arm_dofs: np.ndarray
+    finger_qpos: np.ndarray
+    pinch_site: int
+    arm_kv: np.ndarray
+    arm_damping: np.ndarray
+    arm_vmax: np.ndarray
+    finger_range: tuple[float, float]
+    control_dt: float
+
+
+class ManipulationEnv:
+    """A dm_control manipulation task behind the loop's ``EnvAdapter`` protocol."""
+
+    def __init__(self, spec: TaskSpec, *, vision: bool = False, image_size: int = 84, render_quality: str = "fast",
+                 seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",), prop_features: bool = True) -> None:
+        self.spec = spec
+        self.task_name = spec.name
+        self.instruction = spec.instruction
+        self.plan_template = tuple(spec.plan)
+        self.max_steps = spec.max_steps
+        self.vision, self.image_size, self.cameras = vision, int(image_size), tuple(cameras)
+        self.seed_offset = int(seed_offset)
+        settings = observation_settings(prop_features)
+        if spec.builtin is not None:
+            self._binding = build_builtin(spec.builtin, settings)
+        else:
+            tree = predicates.parse(spec.success, "task.success", task_entities(spec))
+            self._binding = build_scene(spec, settings, tree)
+        self._visited = [leaf.args for leaf in _leaves(spec) if leaf.op == "visited"]
+        apply_render_quality(self._binding.task.root_entity.mjcf_model, render_quality, self.image_size)
+        self._env = composer.Environment(
+            self._binding.task, time_limit=float("inf"), recompile_mjcf_every_episode=False,
+            strip_singleton_obs_buffer_dim=True, random_state=np.random.RandomState(self.seed_offset))
+        self._env.reset()  # compiles once; initialize_episode_mjcf hooks run here and never again
+        self._snap = Snapshotter(self._env.physics, self._binding.objects, self._binding.task.hand)
+        self.action_spec = _action_spec(self._env.action_spec())
+        self._robot = self._robot_model()
+        self._steps, self._episode, self._broken = 0, 0, False
+        self._obs: dict[str, np.ndarray] = {}
+        self._initial: dict[str, Body] = {}
+        self._latched: set[tuple[str, str, str]] = set()
+
+    @property
+    def steps(self) -> int:
+        """Control steps taken since the last reset."""
+        return self._steps
+
+    @property
+    def episode(self) -> int:
+        """How many resets this adapter has done."""
+        return self._episode
+
+    @property
+    def physics(self) -> Any:
+        """The current physics (read it fresh every time: never keep it across a reset)."""
+        return self._env.physics
+
+    def reset(self, seed: int) -> None:
+        """Start an episode deterministically from ``seed`` (reusing the compiled model)."""
+        self._env.random_state.seed((int(seed) + self.seed_offset) % 2**32)
+        timestep = self._env.reset()
+        self._obs = timestep.observation
+        self._steps, self._broken = 0, False
+        self._episode += 1
+        self._initial = self._snap.bodies(self.physics)
+        self._latched = set()
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """Feature observations (copies), plus ``uint8`` camera images when built with ``vision=True``."""
+        obs = {key: np.array(value) for key, value in self._obs.items()}
+        if self.vision:
+            for camera in self.cameras:
+                obs[camera] = self.physics.render(self.image_size, self.image_size, camera_id=camera)
+        return obs
+
+    def step(self, action: np.ndarray) -> None:
+        """Apply one action; a diverged simulation raises ``InfraFailure("physics_diverged")``."""
+        if self._broken:
+            raise InfraFailure("physics_diverged", "the simulation diverged earlier; reset first", step=self._steps)
+        try:
+            timestep = self._env.step(action)
+        except control.PhysicsError as e:
+            self._broken = True
+            raise InfraFailure("physics_diverged", str(e), step=self._steps, task=self.task_name) from e
+        self._steps += 1
+        self._check_state()
+        self._binding.after_step(self.physics, self._steps)
+        self._obs = timestep.observation
+        if self._visited:
+            self._update_latches()
+
+    def _check_state(self) -> None:
+        data = self.physics.data
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+                and np.max(np.abs(data.qvel), initial=0.0) < _MAX_QVEL):
+            self._broken = True
+            raise InfraFailure("physics_diverged", "non-finite or runaway state", step=self._steps,
+                               task=self.task_name)
+
+    def _update_latches(self) -> None:
+        bodies = self._snap.bodies(self.physics)
+        regions, aliases = self._regions(), self._binding.aliases()
+        for obj, region in self._visited:
+            region = aliases.get(region, region)
+            if regions[region].contains(bodies[obj].pos):
+                self._latched.add(("visited", obj, region))
+
+    def world(self) -> WorldState:
+        """Privileged snapshot for oracle components (poses, hand, fingers, held object, memory)."""
+        physics = self.physics
+        hand, arm = self._binding.task.hand, self._binding.task.arm
+        touch = self._snap.touching(physics)
+        pinch = physics.bind(hand.pinch_site)
+        return WorldState(
+            step=self._steps, episode=self._episode, task=self.task_name,
+            objects=self._snap.bodies(physics), regions=self._regions(),
+            pinch_pos=np.array(pinch.xpos), pinch_rmat=np.array(pinch.xmat).reshape(3, 3),
+            arm_qpos=np.array(physics.bind(arm.joints).qpos), arm_qvel=np.array(physics.bind(arm.joints).qvel),
+            finger_qpos=np.array(physics.bind(hand.joints).qpos),
+            finger_qvel=np.array(physics.bind(hand.joints).qvel),
+            held=self._snap.held(physics, touch), touching={o.name: int(t) for o, t in zip(self._snap.objects, touch)},
+            initial=dict(self._initial), aliases=dict(self._binding.aliases()), latched=frozenset(self._latched))
+
+    def _regions(self) -> dict[str, Region]:
+        regions = self._binding.regions(self.physics)
+        for name, (obj, half) in self._binding.places.items():
+            start = self._initial[obj]
+            regions[name] = Region(center=np.array(start.pos), half=np.array(half), kind="place", support=start.bottom)
+        return regions
+
+    def entities(self) -> Mapping[str, str]:
+        """Named things a plan may refer to, with their kind."""
+        return task_entities(self.spec)
+
+    def evaluate(self) -> bool:
+        """The task's terminal success, read from physics."""
+        return bool(self._binding.success(self.physics, self.world()))
+
+    def perturb(self, kind: str, **params: Any) -> bool:
+        """Inject a fault (``drop_held``, ``push``, ``diverge``); returns whether anything changed."""
+        return perturb(self, kind, **params)
+
+    def robot_model(self) -> RobotModel:
+        """The compiled model and arm indices, for kinematic planning on a scratch ``MjData``."""
+        return self._robot
+
+    def _robot_model(self) -> RobotModel:
+        physics = self.physics
+        arm, hand = self._binding.task.arm, self._binding.task.hand
+        arm_joints, arm_act = physics.bind(arm.joints), physics.bind(arm.actuators)
+        fingers = physics.bind(hand.joints)
+        return RobotModel(
+            model=physics.model.ptr, arm_qpos=np.array(arm_joints.qposadr), arm_dofs=np.array(arm_joints.dofadr),
+            finger_qpos=np.array(fingers.qposadr), pinch_site=int(physics.bind(hand.pinch_site).element_id),
+            arm_kv=np.array(arm_act.gainprm[:, 0]), arm_damping=np.array(arm_joints.damping),
+            arm_vmax=np.array(self.action_spec.maximum[:6]), finger_range=tuple(fingers.range[0]),
+            control_dt=float(self._env.control_timestep()))
+
+    def binding_object(self, name: str) -> Any:
+        """The :class:`~envs.binding.ObjectRef` called ``name`` (used by fault injection)."""
+        return next(o for o in self._binding.objects if o.name == name)
+
+    def close(self) -> None:
+        """Release the simulator."""
+        self._env.close()
+
+
+def _leaves(spec: TaskSpec) -> list[Any]:
+    if spec.success is None:
+        return []
+    return list(predicates.parse(spec.success, "task.success", task_entities(spec)).leaves())
+
+
+def _action_spec(spec: Any) -> ActionSpec:
+    names = tuple(spec.name.split("\t")) if spec.name else ()
+    return ActionSpec(shape=tuple(spec.shape), minimum=np.array(spec.minimum, dtype=float),
+                      maximum=np.array(spec.maximum, dtype=float), names=names, action_type="joint_velocity")
+
+
+def make_env(task: TaskSpec | Mapping[str, Any] | str, *, vision: bool = False, image_size: int = 84,
+             render_quality: str = "fast", seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",),
+             prop_features: bool = True) -> ManipulationEnv:
+    """Build the adapter for ``task``: a :class:`TaskSpec`, a task config mapping, or a name in ``conf/task``.
+
+    ``vision`` adds ``uint8`` images (``image_size`` square) for ``cameras``; ``render_quality="fast"`` turns
+    shadows, reflections and multisampling off; ``prop_features=False`` drops prop poses from the features.
+    """
+    if isinstance(task, str):
+        spec = load_task(task)
+    else:
+        spec = validate_task(dict(task) if isinstance(task, Mapping) else task)
+    return ManipulationEnv(spec, vision=vision, image_size=image_size, render_quality=render_quality,
+                           seed_offset=seed_offset, cameras=cameras, prop_features=prop_features)

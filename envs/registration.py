@@ -1,0 +1,29 @@
+"""Registration of the dm_control env adapter (the factory imports the simulator only when called)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt
+
+from engine.registry import ENVS
+from envs.task_spec import TaskSpec, validate_task
+
+
+class DmControlParams(BaseModel):
+    """How the dm_control world is built."""
+
+    model_config = ConfigDict(extra="forbid")
+    vision: bool = Field(False, description="add camera images to observations")
+    image_size: PositiveInt = 84
+    render_quality: Literal["fast", "default"] = Field("fast", description="fast: no shadows, reflections or multisampling")
+    cameras: list[str] = ["front_close"]
+    prop_features: bool = Field(True, description="include prop poses in the feature observations")
+
+
+@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push"), default_world=True)
+def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:
+    """A dm_control manipulation task behind the EnvAdapter protocol."""
+    from envs import make_env
+
+    return make_env(task, vision=params.vision, image_size=params.image_size, render_quality=params.render_quality, cameras=tuple(params.cameras), prop_features=params.prop_features)

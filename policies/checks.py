@@ -1,0 +1,169 @@
+"""Per-subgoal completion and failure tests on privileged state, calibrated to the scripted expert.
+
+:func:`is_done` answers "has this subgoal been achieved?", :func:`failure` "did something go wrong that
+another chunk of the same subgoal will not fix?". Both the oracle verifier and the expert's task-level
+stage inference use them. Plain numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from engine.components import Subgoal
+from policies import geometry as geo
+from policies.grasping import GAP_PER_CLOSURE, OPEN_GAP, grasp_pose, rotation_error
+
+#: Failure codes the oracle reports (routes to ``recover``).
+OBJECT_DROPPED = "object_dropped"
+GRASP_FAILED = "grasp_failed"
+MISPLACED = "misplaced"
+NO_PROGRESS = "no_progress"
+FAILURES = (OBJECT_DROPPED, GRASP_FAILED, MISPLACED, NO_PROGRESS)
+
+#: Tolerances (m, rad) — the expert converges to ~2 mm, so these leave margin without passing sloppy poses.
+XY_TOL, Z_TOL, YAW_TOL, HOVER_YAW_TOL = 0.012, 0.015, 0.15, 0.3
+FINE_XY, FINE_Z = 0.008, 0.008
+REST_SPEED = 0.05
+SETTLED_FINGERS = 0.6
+OPEN_CLOSURE = 0.4
+#: Verbs during which the object must stay in the hand.
+HOLDING_VERBS = ("lift", "carry", "lower")
+
+
+def _near_xy(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    return bool(np.linalg.norm(np.asarray(a)[:2] - np.asarray(b)[:2]) <= tol)
+
+
+def at_hover(world, obj: str) -> bool:
+    """The pinch is at the hover pose over ``obj``: aligned, fingers pre-shaped."""
+    pose = grasp_pose(world, obj)
+    return (pose.feasible and _near_xy(world.pinch_pos, pose.hover, XY_TOL) and abs(world.pinch_pos[2] - pose.hover[2]) <= Z_TOL
+            and rotation_error(world.pinch_rmat, pose.rot) <= HOVER_YAW_TOL and bool(np.all(world.finger_qpos <= 0.15 + 1.2 * np.array(pose.closures) + 0.2)))
+
+
+def at_grasp(world, obj: str) -> bool:
+    """The pinch is at the grasp pose of ``obj``."""
+    pose = grasp_pose(world, obj)
+    return (_near_xy(world.pinch_pos, pose.pos, FINE_XY) and abs(world.pinch_pos[2] - pose.pos[2]) <= FINE_Z
+            and rotation_error(world.pinch_rmat, pose.rot) <= YAW_TOL)
+
+
+def grasped(world, obj: str) -> bool:
+    """``obj`` is pinched and the fingers have stopped closing."""
+    return world.held == obj and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS
+
+
+def lifted(world, obj: str, params: geo.Params) -> bool:
+    """``obj`` is held at least ``lift_height`` above where it started."""
+    start = world.initial.get(obj, world.objects[obj])
+    return world.held == obj and world.objects[obj].bottom >= start.bottom + params.lift_height - 0.01
+
+
+def above(world, obj: str, target: str, params: geo.Params) -> bool:
+    """``obj`` is held over ``target`` at carrying height."""
+    body = world.objects[obj]
+    return (world.held == obj and _near_xy(body.pos, geo.target_xy(world, target), FINE_XY)
+            and body.bottom >= geo.support_height(world, target) + geo.DROP_GAP + 0.02)
+
+
+def seated(world, obj: str, params: geo.Params) -> bool:
+    """``obj`` sits ``press_depth`` below resting on what is under it (clicked onto studs)."""
+    body = world.objects[obj]
+    bottom = body.pos[2] - body.local_half_z
+    return body.level and bottom <= geo.support_below(world, obj) - params.press_depth + 0.0003
+
+
+def lowered(world, obj: str, target: str, params: geo.Params | None = None) -> bool:
+    """``obj`` is held just above its resting height at ``target`` (on its seat, for pressed objects)."""
+    body = world.objects[obj]
+    goal = geo.place_center(world, obj, target)
+    if params is not None and params.press_depth:
+        goal = goal - [0.0, 0.0, geo.DROP_GAP - 0.001]
+        return world.held == obj and _near_xy(body.pos, goal, 0.002) and abs(body.pos[2] - goal[2]) <= 0.002
+    return (world.held == obj and _near_xy(body.pos, goal, FINE_XY)
+            and abs(body.pos[2] - goal[2]) <= FINE_Z)
+
+
+def resting(world, obj: str) -> bool:
+    """``obj`` is out of the hand, untouched and still."""
+    return (world.held != obj and world.touching.get(obj, 0) == 0
+            and float(np.linalg.norm(world.objects[obj].vel)) <= REST_SPEED)
+
+
+def let_go(world, obj: str) -> bool:
+    """``obj`` rests on its own and the fingers have opened well past its width."""
+    contact = (OPEN_GAP - world.objects[obj].grasp_half) / GAP_PER_CLOSURE
+    return resting(world, obj) and world.closure <= min(contact, 1.0) - 0.2
+
+
+def placed(world, obj: str, target: str) -> bool:
+    """``obj`` rests at ``target``: inside a region, or on (or in) another object."""
+    name = world.resolve(target)
+    body = world.objects[obj]
+    if name in world.regions:
+        return world.regions[name].contains(body.pos)
+    other = world.objects[name]
+    over = np.all(np.abs(body.pos[:2] - other.pos[:2]) <= np.maximum(other.half[:2], 0.02))
+    return bool(over and other.bottom <= body.bottom <= other.top + 0.012)
+
+
+def retreated(world, params: geo.Params) -> bool:
+    """The hand is open, touches nothing and is up at retreat height."""
+    return world.pinch_pos[2] >= retreat_height(world, params) - Z_TOL and not any(world.touching.values())
+
+
+def retreat_height(world, params: geo.Params) -> float:
+    """Where the pinch site goes on retreat: ``retreat_height`` above the tallest object under the hand."""
+    tops = [b.top for b in world.objects.values() if _near_xy(b.pos, world.pinch_pos, 0.1)]
+    return min(max(tops, default=0.0) + params.retreat_height, 0.5)
+
+
+def reached(world, target: str) -> bool:
+    """The pinch site is within 2 cm of ``target``."""
+    place = world.place_of(target)
+    centre = place.pos if hasattr(place, "pos") else place.center
+    return bool(np.linalg.norm(world.pinch_pos - centre) <= 0.02)
+
+
+def return_place(world, obj: str) -> str:
+    """Name of the remembered start place of ``obj`` (``<obj>_start`` by convention)."""
+    return f"{obj}_start"
+
+
+_DONE: dict[str, Callable[..., bool]] = {
+    "approach": lambda w, s, p, plan, i: at_hover(w, s.object),
+    "descend": lambda w, s, p, plan, i: at_grasp(w, s.object),
+    "grasp": lambda w, s, p, plan, i: grasped(w, s.object),
+    "lift": lambda w, s, p, plan, i: lifted(w, s.object, p),
+    "carry": lambda w, s, p, plan, i: above(w, s.object, s.target, p),
+    "lower": lambda w, s, p, plan, i: lowered(w, s.object, s.target, p),
+    "press": lambda w, s, p, plan, i: seated(w, s.object, p),
+    "release": lambda w, s, p, plan, i: let_go(w, s.object),
+    "retreat": lambda w, s, p, plan, i: retreated(w, p),
+    "reach": lambda w, s, p, plan, i: reached(w, s.object),
+    "place": lambda w, s, p, plan, i: resting(w, s.object) and placed(w, s.object, s.target),
+    "stack": lambda w, s, p, plan, i: resting(w, s.object) and placed(w, s.object, s.target),
+    "return": lambda w, s, p, plan, i: resting(w, s.object) and placed(w, s.object, return_place(w, s.object)),
+}
+
+
+def is_done(world, subgoal: Subgoal, params: geo.Params, plan: Sequence[Subgoal] = (), index: int = 0) -> bool:
+    """Whether ``subgoal`` is achieved in ``world``."""
+    return bool(_DONE[subgoal.verb](world, subgoal, params, plan, index))
+
+
+def failure(world, subgoal: Subgoal, plan: Sequence[Subgoal] = (), index: int = 0) -> str | None:
+    """A failure code when the active subgoal cannot succeed by continuing, else ``None``."""
+    obj = subgoal.object
+    if subgoal.verb in HOLDING_VERBS and world.held != obj:
+        return OBJECT_DROPPED
+    if subgoal.verb == "grasp" and world.held != obj and world.closure >= 0.85 \
+            and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS:
+        return GRASP_FAILED
+    if subgoal.verb == "release" and let_go(world, obj):
+        target = geo.subgoal_target(plan, index, obj)
+        if target is not None and not placed(world, obj, target):
+            return MISPLACED
+    return None

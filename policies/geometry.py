@@ -1,0 +1,106 @@
+"""Where things go: carry and place heights, supports, targets (grasp poses live in :mod:`policies.grasping`).
+
+Shared by the scripted expert (which moves there) and the oracle verifier (which checks that it got
+there), so the two agree by construction. Plain numpy over :class:`envs.world.WorldState`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Gap left under an object lowered onto its support before the fingers open (m).
+DROP_GAP = 0.006
+
+
+@dataclass(frozen=True)
+class Params:
+    """Task-specific heights (from ``TaskSpec.expert``)."""
+
+    lift_height: float = 0.10
+    carry_clearance: float = 0.05
+    retreat_height: float = 0.15
+    align_yaw: bool = False
+    press_depth: float = 0.0
+
+
+def wrap(angle: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def support_height(world, target: str) -> float:
+    """Height an object placed at ``target`` (object, region, bin, remembered place) rests on."""
+    place = world.place_of(target)
+    return place.top if hasattr(place, "top") else place.floor
+
+
+def target_xy(world, target: str) -> np.ndarray:
+    """Horizontal centre of ``target``."""
+    place = world.place_of(target)
+    centre = place.pos if hasattr(place, "pos") else place.center
+    return np.array(centre[:2], dtype=float)
+
+
+def obstacle_top(world, exclude: str | None) -> float:
+    """Highest point of anything the carried object must clear (other objects, bin walls; not what the hand
+    touches, which moves with it)."""
+    tops = [b.top for n, b in world.objects.items() if n != exclude and not world.touching.get(n, 0)]
+    return max(tops, default=0.0)
+
+
+def blocking_top(world, start: np.ndarray, end: np.ndarray, exclude: str | None, margin: float = 0.07) -> float | None:
+    """Top of the highest object within ``margin`` of the horizontal segment ``start``-``end``, if any."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    seg = end - start
+    length = float(seg @ seg)
+    tops = []
+    for name, body in world.objects.items():
+        if name == exclude:
+            continue
+        t = 0.0 if length < 1e-12 else float(np.clip((body.pos[:2] - start) @ seg / length, 0.0, 1.0))
+        closest = start + t * seg
+        if body.gap(closest) < margin:
+            tops.append(body.top)
+    return max(tops) if tops else None
+
+
+def carry_bottom(world, obj: str, params: Params) -> float:
+    """Height of the carried object's bottom while moving between places."""
+    start = world.initial.get(obj, world.objects[obj])
+    return max(obstacle_top(world, obj) + params.carry_clearance, start.bottom + params.lift_height)
+
+
+def place_center(world, obj: str, target: str) -> np.ndarray:
+    """Where the object's centre should be just before the fingers open at ``target``."""
+    body = world.objects[obj]
+    half_z = body.pos[2] - body.bottom
+    xy = target_xy(world, target)
+    return np.array([xy[0], xy[1], support_height(world, target) + half_z + DROP_GAP])
+
+
+def support_below(world, obj: str) -> float:
+    """Height of whatever lies under ``obj`` now: another object's top, a region's floor, or the ground."""
+    body = world.objects[obj]
+    best = 0.0
+    for name, other in world.objects.items():
+        if name != obj and np.all(np.abs(other.pos[:2] - body.pos[:2]) <= other.half[:2]) and other.top <= body.bottom + 0.01:
+            best = max(best, other.top)
+    for region in world.regions.values():
+        if region.kind == "container" and np.all(np.abs(region.center[:2] - body.pos[:2]) <= region.half[:2]):
+            best = max(best, region.floor)
+    return best
+
+
+def pinch_offset(world, obj: str) -> np.ndarray:
+    """Held object's centre minus the pinch site (world frame), to turn object goals into hand goals."""
+    return world.objects[obj].pos - world.pinch_pos
+
+
+def subgoal_target(plan, index: int, obj: str | None) -> str | None:
+    """The destination of the nearest subgoal at or before ``index`` that moves ``obj`` somewhere."""
+    for subgoal in reversed(tuple(plan)[: index + 1]):
+        if subgoal.object == obj and subgoal.target is not None:
+            return subgoal.target
+    return None
