@@ -20,7 +20,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine.compiler import compile_loop  # noqa: E402
-from engine.config import validate_config, validate_model  # noqa: E402
+from engine.config import compose, validate_config, validate_model  # noqa: E402
 from engine.loop import AgentLoop  # noqa: E402
 from engine.plugins import load_builtins  # noqa: E402
 from engine.schedulers import RuleScheduler  # noqa: E402
@@ -31,13 +31,6 @@ from engine.trace import TraceWriter  # noqa: E402
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
 
-def compose(overrides: list[str]) -> dict[str, Any]:
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
-    from omegaconf import OmegaConf
-
-    with initialize_config_module(config_module="conf", version_base="1.3"):
-        return OmegaConf.to_container(hydra_compose("config", overrides=overrides), resolve=True)  # type: ignore[return-value]
 
 
 def noop_loop(cfg: dict[str, Any]) -> dict[str, Any]:

@@ -26,19 +26,12 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.config import validate_config  # noqa: E402
+from engine.config import compose, validate_config  # noqa: E402
 from engine.plugins import load_builtins  # noqa: E402
 from engine.runner import build_loop  # noqa: E402
 from engine.trace import TraceWriter  # noqa: E402
 
 
-def compose(overrides: list[str]) -> dict[str, Any]:
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
-    from omegaconf import OmegaConf
-
-    with initialize_config_module(config_module="conf", version_base="1.3"):
-        return OmegaConf.to_container(hydra_compose("config", overrides=overrides), resolve=True)  # type: ignore[return-value]
 
 
 class Recording:

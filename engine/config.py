@@ -111,6 +111,23 @@ class Validated:
 _SLOTS: dict[str, Registry[Any]] = {"env": ENVS, "scheduler": SCHEDULERS, "actor": ACTORS, "verifier": VERIFIERS, "planner": PLANNERS}
 
 
+def compose(overrides: list[str] | None = None, config_dir: str | None = None) -> dict[str, Any]:
+    """The resolved config for ``overrides``, composed exactly as ``esk`` composes it (Python API).
+
+    ``config_dir`` adds a user config dir, like ``esk --config-dir``.
+    """
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+    from omegaconf import OmegaConf
+
+    overrides = list(overrides or [])
+    if config_dir is not None:
+        overrides.append(f"hydra.searchpath=[file://{config_dir}]")
+    with initialize_config_module(config_module="conf", version_base="1.3"):
+        cfg = hydra_compose("config", overrides=overrides)
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
 def validate_config(data: Mapping[str, Any]) -> Validated:
     """Validate a composed config (a plain dict, resolved) end to end."""
     app = validate_model(AppConfig, dict(data), "")

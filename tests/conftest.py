@@ -19,13 +19,9 @@ TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
 def compose(overrides: list[str] | None = None) -> dict[str, Any]:
     """The resolved config dict for ``overrides``, composed exactly as ``esk`` composes it."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
-    from omegaconf import OmegaConf
+    from engine.config import compose as compose_config
 
-    with initialize_config_module(config_module="conf", version_base="1.3"):
-        cfg = hydra_compose("config", overrides=list(overrides or []))
-    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    return compose_config(overrides)
 
 
 def validated(overrides: list[str] | None = None) -> Any:

@@ -1,4 +1,4 @@
-"""Fixtures for the manipulation-world tests: one built env per task (reused), and a small driver."""
+"""Fixtures for the manipulation-world tests: one built env per task (reused), and episodes of the real loop."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ from typing import Any
 
 import pytest
 
-from engine.components import ActRequest, Subgoal, VerifyRequest
 
 
 @pytest.fixture(scope="session")
@@ -27,46 +26,37 @@ def world_env() -> Iterator[Callable[[str], Any]]:
         env.close()
 
 
-def drive(env: Any, seed: int, *, horizon: int = 16, on_chunk: Callable[..., None] | None = None,
-          max_recoveries: int = 3) -> dict[str, Any]:
-    """Expert + oracle, subgoal by subgoal; ``recover`` restarts at the object's last approach.
+def drive(env: Any, seed: int, *, horizon: int = 16, faults: tuple[dict[str, Any], ...] = (), max_recoveries: int = 3) -> dict[str, Any]:
+    """One episode of the real AgentLoop (default loop, rule scheduler, scripted expert, oracle) on ``env``.
 
-    ``on_chunk(env, subgoal, index, chunk_count)`` runs after every chunk (fault injection).
-    Returns success, the verdicts seen and the number of recoveries.
+    ``faults`` are fault specs (``engine.faults.FaultSpec`` fields). Returns success, the verdicts seen as
+    ``(subgoal text, route, failure)``, the faults that fired, recoveries, env steps and the EpisodeResult.
     """
-    from policies.expert import ScriptedExpert
-    from policies.oracle import OracleVerifier
+    from engine.faults import FaultInjector, FaultSpec
+    from engine.loop import AgentLoop
+    from engine.schedulers import RuleScheduler
+    from policies.components import make_expert, make_oracle
+    from policies.planners import TemplatePlanner
+    from tests.conftest import validated
 
-    expert, oracle = ScriptedExpert(env), OracleVerifier(env)
-    env.reset(seed)
-    plan = tuple(Subgoal.parse(t) for t in env.plan_template)
-    index, on_subgoal, verdicts, recoveries = 0, 0, [], 0
-    while env.steps < env.max_steps:
-        subgoal = plan[index]
-        h = min(horizon, env.max_steps - env.steps)
-        for action in expert.act(ActRequest(env.instruction, subgoal, {}, h, world=env.world(), plan=plan)):
-            env.step(action)
-        on_subgoal += 1
-        if on_chunk is not None:
-            on_chunk(env, subgoal, index, on_subgoal)
-        verdict = oracle.verify(VerifyRequest(env.instruction, subgoal, {}, on_subgoal, plan, index, env.world()))
-        verdicts.append((subgoal.text, verdict.route, verdict.failure))
-        if verdict.route == "finish":
-            break
-        if verdict.route == "advance":
-            index, on_subgoal = index + 1, 0
-        elif verdict.route == "recover":
-            recoveries += 1
-            if recoveries > max_recoveries:
-                break
-            index, on_subgoal = restart_index(plan, index), 0
-    return {"success": env.evaluate(), "verdicts": verdicts, "recoveries": recoveries, "steps": env.steps}
+    v = validated([f"task={env.task_name}", f"actor.horizon={horizon}", f"loop.budgets.recoveries={max_recoveries}"])
+    injector = FaultInjector([FaultSpec(**f) for f in faults], seed) if faults else None
+    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=make_expert(v.params["actor"], env), verifier=make_oracle(v.params["verifier"], env), planner=TemplatePlanner(), faults=injector)
+    events: list[Any] = []
+    result = loop.run_episode(seed, observers=[_Collect(events)])
+    verdicts = [(e.summary["text"], e.summary["route"], e.summary["failure"]) for e in events if e.type == "artifact" and e.kind == "verification"]
+    fired = [e.kind for e in events if e.type == "fault"]
+    return {"success": result.success, "verdicts": verdicts, "faults": fired, "recoveries": result.stats["recoveries"], "steps": result.env_steps, "result": result}
 
 
-def restart_index(plan: tuple[Subgoal, ...], index: int) -> int:
-    """Index of the last ``approach`` of the active subgoal's object (re-grasp from there)."""
-    obj = plan[index].object
-    return max((i for i in range(index + 1) if plan[i].object == obj and plan[i].verb == "approach"), default=index)
+class _Collect:
+    """An observer keeping every event."""
+
+    def __init__(self, events: list[Any]) -> None:
+        self.events = events
+
+    def on_event(self, ev: Any) -> None:
+        self.events.append(ev)
 
 
 @pytest.fixture

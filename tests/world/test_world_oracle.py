@@ -38,14 +38,8 @@ def _advance_to(env, expert, oracle, plan, verb):
 @pytest.mark.parametrize("name", ["put_box_in_zone", "return_box", "cued_zone"])
 def test_drop_during_carry_is_detected_and_regrasping_recovers(world_env, driver, name):
     env = world_env(name)
-    dropped = []
-
-    def drop_once(env, subgoal, index, chunks):
-        if subgoal.verb == "carry" and not dropped:
-            dropped.append(env.perturb("drop_held"))
-
-    result = driver(env, 0, on_chunk=drop_once)
-    assert dropped == [True]
+    result = driver(env, 0, faults=({"kind": "drop_held", "on_verb": "carry"},))
+    assert result["faults"] == ["drop_held"]
     failures = [v for v in result["verdicts"] if v[1] == "recover"]
     assert failures[0] == (next(t for t in env.plan_template if t.startswith("carry")), "recover", "object_dropped")
     texts = [v[0] for v in result["verdicts"]]
