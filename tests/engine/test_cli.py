@@ -133,3 +133,12 @@ def test_console_script_multirun(tmp_path: Path) -> None:
 def test_console_script_exit_code_for_bad_config() -> None:
     proc = subprocess.run([ESK, "check", "run.episodes=0"], capture_output=True, text=True, cwd=ROOT, stdin=subprocess.DEVNULL, timeout=120)
     assert proc.returncode == 2 and proc.stdout == "" and proc.stderr.strip() == "esk: config error: run.episodes: Input should be greater than 0 (got 0)"
+
+
+def test_submitit_launcher_runs_the_same_sweep(tmp_path: Path) -> None:
+    """The Slurm launcher's local twin (hydra/launcher=submitit): each sweep point in its own process."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    code, _, err = esk("run", "-m", *TOY, "seed=0,1", "hydra/launcher=submitit", f"hydra.sweep.dir={tmp_path}")
+    assert code == 0, err
+    summaries = sorted(tmp_path.rglob("summary.json"))
+    assert [json.loads(p.read_text())["seed"] for p in summaries] == [0, 1]

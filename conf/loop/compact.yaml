@@ -1,0 +1,76 @@
+# A different phase set built from the same registered skills: sense → plan → act → check (→ recover).
+# Preflight is folded into `act` (readiness is re-checked before every chunk, inside the same phase);
+# no reobserve or replan routes. `esk run loop=compact`. Shows that phases are declared, not built in.
+name: compact
+start: sense
+
+artifacts:
+  observation:      {volatile: true}
+  grounding:        {depends_on: [observation]}
+  world_state:      {depends_on: [observation, grounding]}
+  plan:             {}
+  subgoal:          {depends_on: [plan]}
+  readiness:        {depends_on: [subgoal, observation]}
+  action_chunk:     {depends_on: [subgoal, observation]}
+  execution_report: {depends_on: [action_chunk]}
+  verification:     {depends_on: [execution_report, observation]}
+  recovery:         {}
+
+skills:
+  capture_observation: {phase: [sense, check], fn: capture_observation, writes: [observation]}
+  ground_objects:      {phase: sense, fn: ground_objects, reads: [observation], writes: [grounding], failures: {grounding_failed: {route: abort}}}
+  update_world_state:  {phase: sense, fn: update_world_state, reads: [observation, grounding], optional: [world_state], writes: [world_state]}
+  build_plan:          {phase: plan, fn: build_plan, optional: [observation], writes: [plan], failures: {empty_plan: {route: abort}}}
+  select_subgoal:      {phase: plan, fn: select_subgoal, reads: [plan], writes: [subgoal], requires: [{has_pending_subgoal: {}}]}
+  check_readiness:
+    phase: act
+    fn: check_readiness
+    reads: [subgoal, observation]
+    writes: [readiness]
+    failures: {actor_unavailable: {infra: true, route: recover}, subgoal_unknown: {route: abort}}
+  execute_chunk:
+    phase: act
+    fn: execute_chunk
+    reads: [subgoal, observation, readiness]
+    optional: [plan]
+    writes: [action_chunk, execution_report]
+    requires: [{readiness_passed: {}}]
+    chunk: {max_horizon: 32}
+    failures:
+      chunk_rejected: {route: recover}
+      physics_diverged: {infra: true, route: abort}
+      skill_exception: {infra: true, route: recover}
+  verify_progress:
+    phase: check
+    fn: verify_progress
+    reads: [subgoal, observation, {execution_report: {fresh: false}}]
+    optional: [plan]
+    writes: [verification]
+    routes: [advance, continue, recover, finish]
+  recover:
+    phase: recover
+    fn: recover
+    reads: [plan, subgoal]
+    writes: [recovery]
+    requires: [{failure_recorded: {}}]
+    routes: [retry, regrasp, abort]
+    params: {strategies: {object_dropped: regrasp, default: retry}, regrasp_from: approach}
+
+phases:
+  sense:   {skills: [capture_observation, ground_objects, update_world_state], exit: [observation, grounding, world_state]}
+  plan:    {skills: [build_plan, select_subgoal], exit: [plan, subgoal]}
+  act:     {skills: [check_readiness, execute_chunk], exit: [execution_report]}
+  check:   {skills: [capture_observation, verify_progress], exit: [verification], next: null}
+  recover: {skills: [recover], exit: [recovery], next: null}
+
+routes:
+  advance:  {to: act, effect: next_subgoal}
+  continue: {to: act, budget: chunks_per_subgoal, on_exhausted: recover}
+  recover:  {to: recover, budget: recoveries, on_exhausted: abort}
+  finish:   {to: FINISH, effect: complete_subgoal}
+  retry:    {to: act, effect: retry_subgoal}
+  regrasp:  {to: act, effect: insert_subgoals}
+  abort:    {to: ABORT}
+
+finish: {from: [check, recover]}
+budgets: {steps: 800, chunks_per_subgoal: 6, recoveries: 4}
