@@ -19,12 +19,13 @@ class Verification:
     done: bool
     subgoal_index: int
     chunks_on_subgoal: int
+    subgoal: str = ""
     failure: str | None = None
     evidence: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """Compact form (the route is what the loop acts on)."""
-        return {"route": self.route, "done": self.done, "subgoal": self.subgoal_index, "chunks": self.chunks_on_subgoal, "failure": self.failure}
+        return {"route": self.route, "done": self.done, "subgoal": self.subgoal_index, "text": self.subgoal, "chunks": self.chunks_on_subgoal, "failure": self.failure}
 
 
 @SKILLS.register("verify_progress")
@@ -47,5 +48,5 @@ def verify_progress(ctx: SkillContext) -> SkillResult:
     verdict = ctx.verifier.verify(request)
     if verdict.failure:
         ctx.note_failure(verdict.failure, f"verifier: '{active.subgoal.text}' {verdict.failure}", **dict(verdict.evidence))
-    ctx.write("verification", Verification(verdict.route, verdict.done, active.index, ctx.chunks_on_subgoal, verdict.failure, dict(verdict.evidence)))
+    ctx.write("verification", Verification(verdict.route, verdict.done, active.index, ctx.chunks_on_subgoal, active.subgoal.text, verdict.failure, dict(verdict.evidence)))
     return SkillResult(route=verdict.route)
