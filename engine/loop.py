@@ -236,9 +236,15 @@ class AgentLoop:
     def _decide(self, state: EpisodeState) -> None:
         options = admissible(self.compiled, state)
         t0 = time.perf_counter()
-        d = self.scheduler.propose(DecisionView(self, state, options))
+        try:
+            d = self.scheduler.propose(DecisionView(self, state, options))
+        except Exception as e:  # noqa: BLE001 - a scheduler that cannot answer (a server down) ends the episode as infra
+            self.record_failure(state, Failure(state.step, "scheduler", state.phase, getattr(e, "code", "scheduler_failed"), True, None, f"{type(e).__name__}: {e}"))
+            state.done = "infra"
+            return
+        finally:
+            self.timers["scheduler"] += time.perf_counter() - t0
         dt = time.perf_counter() - t0
-        self.timers["scheduler"] += dt
         d_json = d.to_dict() if isinstance(d, RunSkill | AdvanceStage | FinishRun) else {"kind": "invalid", "repr": repr(d)[:200]}
         labels = [o.label() for o in options]
         self._emit(DecisionMade(state.step, phase=state.phase, decision=d_json, admissible=labels, seconds=dt))

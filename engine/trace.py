@@ -36,12 +36,15 @@ class TraceWriter:
         self._arrays: IO[bytes] | None = None
         self._pending: list[bytes] = []
         self._offset = 0
-        self._file: IO[str] | None = self.path.open("w", encoding="utf-8")
+        self._file: IO[str] | None = None
+        self._closed = False
 
     def on_event(self, event: Event) -> None:
-        """Append one event and flush it to disk."""
-        if self._file is None:
+        """Append one event and flush it to disk (the file appears with the first event, the header)."""
+        if self._closed:
             return
+        if self._file is None:
+            self._file = self.path.open("w", encoding="utf-8")
         data = event.to_dict()
         if isinstance(event, ArtifactWritten):
             data["value"] = encode(event.value, self._store_array, self.inline_max) if self.values else None
@@ -64,6 +67,7 @@ class TraceWriter:
 
     def close(self) -> None:
         """Close the file (further events are ignored)."""
+        self._closed = True
         if self._file is not None:
             self._file.close()
             self._file = None

@@ -185,22 +185,52 @@ def test_step_budget_ends_the_episode() -> None:
     assert result.reason == "budget:steps" and result.stats["decisions"] == 5
 
 
-def test_crash_mid_episode_leaves_a_readable_trace(tmp_path: Any) -> None:
-    class Boom(RuleScheduler):
+def test_a_scheduler_that_fails_ends_the_episode_as_infrastructure(tmp_path: Any) -> None:
+    class Down(RuleScheduler):
         def propose(self, view: Any) -> Any:
             if view.step == 12:
-                raise RuntimeError("scheduler died")
+                raise ConnectionError("policy server unreachable")
             return super().propose(view)
 
     v = validated(TOY)
-    loop, _ = toy_loop(scheduler=Boom(v.compiled))
+    loop, _ = toy_loop(scheduler=Down(v.compiled))
     writer = TraceWriter(tmp_path / "t.jsonl")
-    with pytest.raises(RuntimeError, match="scheduler died"):
-        loop.run_episode(0, observers=[writer])
+    result = loop.run_episode(0, observers=[writer])
     writer.close()
+    assert result.reason == "infra" and result.stats["infra_by_code"] == {"scheduler_failed": 1}
     trace = read_trace(tmp_path / "t.jsonl")
-    assert trace.end is None and not trace.truncated
-    assert len(trace.of_type(SkillRan)) >= 6
+    assert trace.end.reason == "infra" and trace.of_type(FailureRecorded)[-1].message == "ConnectionError: policy server unreachable"
+
+
+def test_a_killed_run_leaves_readable_traces_and_resumes(tmp_path: Any) -> None:
+    """SIGKILL mid-run: every trace reads back (the last one as a prefix), summary.json is intact, a rerun resumes."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    esk = str(Path(sys.executable).parent / "esk")
+    cmd = [esk, "run", "task=put_box_in_zone", "run.episodes=40", f"hydra.run.dir={tmp_path}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((tmp_path / "traces").glob("*.jsonl"))) < 3:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    traces = sorted((tmp_path / "traces").glob("*.jsonl"))
+    assert len(traces) >= 3
+    for path in traces:
+        read_trace(path)  # never raises: at worst a truncated prefix
+    assert read_trace(traces[-1]).end is None  # the episode that was running when the process died
+    done = json.loads((tmp_path / "summary.json").read_text())["episodes"]
+    assert len(done) == len(traces) - 1 and not json.loads((tmp_path / "summary.json").read_text())["complete"]
+    rerun = subprocess.run([*cmd[:3], "run.episodes=" + str(len(traces)), cmd[4]], capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    final = json.loads((tmp_path / "summary.json").read_text())
+    assert [e["episode"] for e in final["episodes"]] == list(range(len(traces))) and final["complete"]
+    assert read_trace(traces[-1]).end is not None  # the interrupted episode was run again, from its start
 
 
 def test_task_validation_names_the_key() -> None:
