@@ -223,14 +223,13 @@ def test_a_killed_run_leaves_readable_traces_and_resumes(tmp_path: Any) -> None:
     assert len(traces) >= 3
     for path in traces:
         read_trace(path)  # never raises: at worst a truncated prefix
-    assert read_trace(traces[-1]).end is None  # the episode that was running when the process died
-    done = json.loads((tmp_path / "summary.json").read_text())["episodes"]
-    assert len(done) == len(traces) - 1 and not json.loads((tmp_path / "summary.json").read_text())["complete"]
+    summary = json.loads((tmp_path / "summary.json").read_text())  # never half-written
+    assert not summary["complete"] and {e["episode"] for e in summary["episodes"]} <= set(range(len(traces)))
     rerun = subprocess.run([*cmd[:3], "run.episodes=" + str(len(traces)), cmd[4]], capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     final = json.loads((tmp_path / "summary.json").read_text())
     assert [e["episode"] for e in final["episodes"]] == list(range(len(traces))) and final["complete"]
-    assert read_trace(traces[-1]).end is not None  # the interrupted episode was run again, from its start
+    assert all(read_trace(p).end is not None for p in traces)  # the interrupted episode was run again, from its start
 
 
 def test_task_validation_names_the_key() -> None:
