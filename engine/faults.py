@@ -2,7 +2,8 @@
 
 Chunk faults corrupt what the actor returned *before* ``R_act`` sees it (every one must be rejected);
 ``stale_observation`` hands a skill an old sensor reading (its stamp gives it away); physical faults
-(``drop_held``, ``push``) perturb the world after a chunk, for verify/recover to notice and repair.
+(``drop_held``, ``push``) perturb the world after a chunk, for verify/recover to notice and repair;
+``diverge`` breaks the simulator, which must end as an infrastructure failure, not a crash.
 """
 
 from __future__ import annotations
@@ -32,10 +33,11 @@ class FaultKind(str, Enum):
     stale_observation = "stale_observation"
     drop_held = "drop_held"
     push = "push"
+    diverge = "diverge"
 
 
 CHUNK_FAULTS = frozenset({FaultKind.nan_chunk, FaultKind.inf_chunk, FaultKind.wrong_shape_chunk, FaultKind.long_chunk, FaultKind.empty_chunk, FaultKind.out_of_bounds_chunk})
-PHYSICAL_FAULTS = frozenset({FaultKind.drop_held, FaultKind.push})
+PHYSICAL_FAULTS = frozenset({FaultKind.drop_held, FaultKind.push, FaultKind.diverge})
 
 
 class FaultSpec(Strict):

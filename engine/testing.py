@@ -146,13 +146,13 @@ class ToyEnv:
         return all(w.held != o and w.in_region(o, r) for o, r in self.task.success.items())
 
     def perturb(self, kind: str, **params: Any) -> str:
-        """Fault injection: ``drop_held`` releases the held object; ``push`` moves one by ``offset``."""
+        """Fault injection: ``drop_held`` releases the held object; ``push`` moves one by ``delta``."""
         if kind == "drop_held":
             dropped, self._held, self._closure = self._held, None, 0.0
             return f"dropped {dropped}" if dropped else "nothing held"
         if kind == "push":
             name = params.get("object") or next(iter(self._objects))
-            self._objects[name] = self._objects[name] + np.asarray(params.get("offset", (0.1, 0.0)), float)
+            self._objects[name] = self._objects[name] + np.asarray(params.get("delta", (0.1, 0.0)), float)[:2]
             return f"pushed {name}"
         raise ValueError(f"toy world cannot perturb '{kind}'")
 

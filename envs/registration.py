@@ -21,7 +21,7 @@ class DmControlParams(BaseModel):
     prop_features: bool = Field(True, description="include prop poses in the feature observations")
 
 
-@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push"), default_world=True)
+@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), default_world=True)
 def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:
     """A dm_control manipulation task behind the EnvAdapter protocol."""
     from envs import make_env
