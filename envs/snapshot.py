@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from envs.binding import ObjectRef
-from envs.world import Body
+from envs.world import Body, Shape
 
 #: Finger geoms by side of the pinch: finger 1 faces fingers 2 and 3 across the pinch site's x axis.
 _SIDE_A = ("finger_knuckle_1", "finger_tip_1")
@@ -37,10 +37,17 @@ class Snapshotter:
             self.owner[ids] = i
             self.local_center[i], self.local_half[i] = local_box(physics, ids, self.body_ids[i])
         self.side = np.zeros(model.ngeom, dtype=int)
+        hand_bits = [0, 0]
         for geom in hand.mjcf_model.find_all("geom"):
             gid = physics.bind(geom).element_id
             name = geom.name or ""
             self.side[gid] = TOUCH_A if name in _SIDE_A else TOUCH_B if name in _SIDE_B else TOUCH_PALM
+            hand_bits[0] |= int(model.geom_contype[gid])
+            hand_bits[1] |= int(model.geom_conaffinity[gid])
+        # Round objects (a pedestal) are described by their shapes: the bounding box hides the column's taper
+        # and the cradle on top.
+        self.part_geoms = [_hand_colliders(model, physics.bind(list(o.geoms)).element_id, hand_bits) if o.round else ()
+                           for o in objects]
 
     def bodies(self, physics: Any) -> dict[str, Body]:
         """Every object's pose, world-axis bounding box and grasp axis now."""
@@ -60,7 +67,8 @@ class Snapshotter:
                 grasp_half=float(self.local_half[i][obj.short_axis]),
                 long_half=float(self.local_half[i][1 - obj.short_axis]), fixed=obj.fixed,
                 radius=float(max(self.local_half[i][:2])) if obj.round else 0.0,
-                local_half_z=float(self.local_half[i][2]))
+                local_half_z=float(self.local_half[i][2]),
+                parts=tuple(_shape(physics, gid) for gid in self.part_geoms[i]))
         return out
 
     def touching(self, physics: Any) -> np.ndarray:
@@ -80,6 +88,28 @@ class Snapshotter:
             return None
         heights = physics.data.xpos[self.body_ids[pinched], 2]
         return self.objects[int(pinched[int(np.argmax(heights))])].name
+
+
+def _hand_colliders(model: Any, geom_ids: Any, hand_bits: Sequence[int]) -> tuple[int, ...]:
+    """The geoms among ``geom_ids`` that collide with the hand (MuJoCo's contype/conaffinity rule)."""
+    ids = np.atleast_1d(geom_ids)
+    hit = (model.geom_contype[ids] & hand_bits[1]) | (model.geom_conaffinity[ids] & hand_bits[0])
+    return tuple(int(g) for g in ids[hit > 0])
+
+
+def _shape(physics: Any, gid: int) -> Shape:
+    """A geom as a capsule (spheres, capsules) or a box (boxes; anything else by its bounding box)."""
+    model, data = physics.model.ptr, physics.data.ptr
+    rot = np.array(data.geom_xmat[gid]).reshape(3, 3)
+    pos, size, kind = np.array(data.geom_xpos[gid]), model.geom_size[gid], model.geom_type[gid]
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return Shape("capsule", pos, rot, np.array([size[0], 0.0]))
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return Shape("capsule", pos, rot, np.array([size[0], size[1]]))
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return Shape("box", pos, rot, np.array(size[:3]))
+    center, half = model.geom_aabb[gid, :3], model.geom_aabb[gid, 3:]
+    return Shape("box", pos + rot @ center, rot, np.array(half))
 
 
 def local_box(physics: Any, geom_ids: np.ndarray, body_id: int) -> tuple[np.ndarray, np.ndarray]:

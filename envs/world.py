@@ -9,6 +9,18 @@ import numpy as np
 
 
 @dataclass(frozen=True)
+class Shape:
+    """A collision shape in the arena frame, for clearance checks: a ``"capsule"`` (``size``: radius and
+    half length along ``rot``'s z axis; a sphere when the half length is 0) or a ``"box"`` (``size``: half
+    extents along ``rot``'s axes)."""
+
+    kind: str
+    pos: np.ndarray
+    rot: np.ndarray
+    size: np.ndarray
+
+
+@dataclass(frozen=True)
 class Body:
     """An object's pose: ``pos`` is the centre of its bounding box, ``half`` the world-axis half extents."""
 
@@ -28,6 +40,9 @@ class Body:
     radius: float = 0.0
     #: Half height in the object's own frame (``half`` is the world-axis box, which grows when it tilts).
     local_half_z: float = 0.0
+    #: Collision shapes the hand can touch, where the bounding box is too coarse (a pedestal's column and
+    #: cradle); empty means the box ``pos`` ± ``half``.
+    parts: tuple[Shape, ...] = ()
 
     @property
     def level(self) -> bool:

@@ -10,10 +10,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from engine.components import Subgoal
-from policies import checks
+from policies import checks, clearance
 from policies import geometry as geo
-from policies.grasping import GRASP_CENTRE_Y, closure_for, grasp_pose, leaned, nudge
+from policies.grasping import GRASP_CENTRE_Y, closure_for, grasp_pose, leaned
 from policies.kinematics import Waypoint
+from policies.nudging import UP, away_from_neighbour, nudge
 
 #: Finger velocity targets (positive closes); the servos saturate at about 1.4 rad/s either way.
 OPEN, CLOSE = -5.0, 5.0
@@ -23,10 +24,21 @@ OPEN, CLOSE = -5.0, 5.0
 GRIP, SQUEEZE = "grip", "squeeze"
 #: Pinch-site speeds (m/s): free motion, carrying, the final centimetres, retreating.
 FAST, CARRY, SLOW, RETREAT_SPEED = 0.35, 0.3, 0.15, 0.5
-#: Steps the hand waits after opening before it rises out of the way, and how far it rises (m).
-RELEASE_DWELL, RELEASE_RISE = 8, 0.04
+#: Steps the hand waits after opening before it rises out of the way, and how far it rises (m): the rest of
+#: the chunk, toward the retreat.
+RELEASE_DWELL, RELEASE_RISE = 8, 0.10
 #: ``press`` aims the closed fingertips this far (m) into the object's top, so the stalled arm pushes hard.
 PRESS_INTO = 0.012
+#: Sideways shifts (m) tried to lift an object clear of an overhanging neighbour, the rise (m) that goes
+#: with the shift, and the gap (m) the lifted object keeps.
+LIFT_SHIFTS, LIFT_FIRST, LIFT_CLEARANCE = (0.0, 0.01, 0.02, 0.03, 0.045), 0.008, 0.004
+#: Hand poses checked along a straight move, and how high (m) over the top of what is in the way the pinch
+#: travels when that move is blocked.
+ROUTE_SAMPLES, OVER = 6, 0.04
+#: Within this (m) of a press point horizontally (and low) a nudge presses again without rising first.
+NUDGE_NEAR = 0.02
+#: Within this (m) of the goal horizontally a blocked move lines up with the goal and goes straight down.
+ROUTE_OVER_GOAL = 0.04
 
 
 @dataclass
@@ -40,10 +52,14 @@ class Motion:
     closure: float | tuple[float, ...] | None = None
     #: Half width the fingers close on (predicts when a squeeze makes contact).
     half: float = 0.02
-    #: Finger behaviour once the hand has arrived at the last waypoint (descend, then squeeze).
+    #: Finger behaviour once the hand has arrived at the last waypoint (descend, then squeeze), or at
+    #: waypoint ``then_after`` when set (drag closed, then open on the way up).
     then: Motion | None = None
-    #: A nudge (pressing with the closed hand), whose yaw the expert may choose.
+    then_after: int | None = None
+    #: A nudge (pressing with the closed hand), whose yaw the expert may choose, and how far the hand
+    #: keeps from the neighbour doing it (m).
     nudging: bool = False
+    clearance: float = float("inf")
 
 
 def _rz(angle: float) -> np.ndarray:
@@ -55,9 +71,10 @@ def _hold(world) -> Waypoint:
     return Waypoint(np.array(world.pinch_pos), np.array(world.pinch_rmat))
 
 
-def _held(world, obj: str, centre: np.ndarray, turn: float = 0.0, tol: float = 0.003) -> Waypoint:
-    """Pinch waypoint that puts the held object's centre at ``centre``, the hand turned by ``turn`` about z."""
-    rz = _rz(turn)
+def _held(world, obj: str, centre: np.ndarray, turn: float = 0.0, tol: float = 0.003, level: bool = False) -> Waypoint:
+    """Pinch waypoint that puts the held object's centre at ``centre``, the hand turned by ``turn`` about z
+    (and, with ``level``, turned so that the object stands upright: a grasp that leaned tilts it)."""
+    rz = _rz(turn) @ (geo.upright(world.objects[obj].quat) if level else np.eye(3))
     return Waypoint(np.asarray(centre) - rz @ geo.pinch_offset(world, obj), rz @ world.pinch_rmat, tol)
 
 
@@ -66,36 +83,60 @@ def approach(world, subgoal: Subgoal, params: geo.Params) -> Motion:
     pose = grasp_pose(world, subgoal.object)
     if not pose.feasible:
         return nudge_away(world, subgoal, params)
-    waypoints = []
-    far = np.linalg.norm(world.pinch_pos[:2] - pose.hover[:2]) > 0.04
-    blocking = geo.blocking_top(world, world.pinch_pos[:2], pose.hover[:2], exclude=subgoal.object)
-    if far and blocking is not None:
-        safe = max(blocking + 0.08, pose.hover[2])
-        if world.pinch_pos[2] < safe - 0.01:
-            waypoints.append(Waypoint(np.array([*world.pinch_pos[:2], safe]), pose.rot, 0.02))
-        waypoints.append(Waypoint(np.array([*pose.hover[:2], safe]), pose.rot, 0.02))
-    waypoints.append(Waypoint(pose.hover, pose.rot, 0.004))
+    waypoints = _route(world, subgoal.object, pose.hover, pose.rot, pose.closures, 0.004)
     return Motion(waypoints, speed=FAST, closure=pose.closures)
 
 
-def nudge_away(world, subgoal: Subgoal, params: geo.Params, turn: float = 0.0) -> Motion:
-    """Close the hand, press on the object's top and drag it away from a tall neighbour (no grasp fits).
+def _route(world, obj: str, goal: np.ndarray, rot: np.ndarray, closures, tol: float) -> list[Waypoint]:
+    """Waypoints to ``goal``: straight when the hand (at ``rot``, fingers at ``closures``) keeps clear of
+    everything but ``obj`` on the way, else up over what is in the way and down onto the goal."""
+    start, goal = np.array(world.pinch_pos), np.asarray(goal, dtype=float)
+    shapes = clearance.obstacles(world, obj)
+    # The wrist turns on the way: check the hand turned part way, as far as it has come.
+    path = [(start + t * (goal - start), geo.slerp(world.pinch_rmat, rot, t))
+            for t in np.linspace(0.0, 1.0, ROUTE_SAMPLES)[1:]]
+    if min((clearance.hand_clearance(shapes, p, r, closures) for p, r in path), default=np.inf) >= 0.0:
+        return [Waypoint(goal, rot, tol)]
+    if np.linalg.norm(goal[:2] - start[:2]) < ROUTE_OVER_GOAL:  # nearly over the goal: line up, then down
+        return [Waypoint(np.array([*goal[:2], max(start[2], goal[2])]), rot, 0.005), Waypoint(goal, rot, tol)]
+    blocking = geo.blocking_top(world, start[:2], goal[:2], exclude=obj)
+    safe = max((blocking if blocking is not None else goal[2]) + OVER, goal[2])
+    waypoints = []
+    if start[2] < safe - 0.01:
+        waypoints.append(Waypoint(np.array([*start[:2], safe]), rot, 0.02))
+    waypoints.append(Waypoint(np.array([*goal[:2], safe]), rot, 0.01))
+    waypoints.append(Waypoint(goal, rot, tol))
+    return waypoints
 
-    The closed hand may press with any yaw: :meth:`ScriptedExpert.motion` tries a few ``turn`` values and
-    keeps the one the arm reaches best (some leaned poses pass near the wrist singularity).
+
+def nudge_away(world, subgoal: Subgoal, params: geo.Params, turn: float = 0.0) -> Motion:
+    """Close the hand, press on the object's top and drag it away from a tall neighbour (no grasp fits),
+    then open to the pre-shape on the way up to the hover of the grasp that now fits.
+
+    The closed hand may press with any yaw: :meth:`ScriptedExpert.motion` tries a few ``turn`` values
+    (relative to the grasp that follows) and keeps the first that keeps the hand clear of the neighbour.
     """
     plan = nudge(world, subgoal.object, turn)
-    up = np.array([0.0, 0.0, 0.04])
-    pressing = world.touching.get(subgoal.object, 0) and world.pinch_pos[2] < plan.start[2] + 0.03
+    up = np.array([0.0, 0.0, UP])
+    pressing = world.touching.get(subgoal.object, 0) and world.pinch_pos[2] < plan.start[2] + 0.02
     if pressing:  # keep dragging from where the hand is
         end = np.array([*(world.pinch_pos[:2] + plan.end[:2] - plan.start[:2]), plan.start[2]])
-        waypoints = [Waypoint(end, plan.rot, 0.004, speed=CARRY)]
+        waypoints = [Waypoint(end, plan.rot, 0.004, speed=SLOW)]
     else:
         end = plan.end
-        waypoints = [Waypoint(plan.start + up, plan.rot, 0.01), Waypoint(plan.start, plan.rot, 0.004, speed=SLOW),
-                     Waypoint(end, plan.rot, 0.004, speed=CARRY)]
+        low = (world.pinch_pos[2] < plan.start[2] + UP
+               and np.linalg.norm(world.pinch_pos[:2] - plan.start[:2]) < NUDGE_NEAR)
+        # Close by and low already (a press that slipped): press again without going up first.
+        waypoints = [] if low else _route(world, subgoal.object, plan.start + up, plan.rot, (1.0, 1.0, 1.0), 0.01)
+        waypoints += [Waypoint(plan.start, plan.rot, 0.004), Waypoint(end, plan.rot, 0.004, speed=SLOW)]
+    dragged = len(waypoints) - 1
     waypoints.append(Waypoint(end + up, plan.rot, 0.01))
-    return Motion(waypoints, speed=FAST, closure=1.0, nudging=True)
+    then = None
+    if plan.grasp is not None:
+        waypoints.append(Waypoint(plan.grasp.hover, plan.grasp.rot, 0.004))
+        then = Motion(closure=plan.grasp.closures)
+    return Motion(waypoints, speed=FAST, closure=1.0, nudging=True, then=then, then_after=dragged,
+                  clearance=plan.clearance)
 
 
 def descend(world, subgoal: Subgoal, params: geo.Params) -> Motion:
@@ -123,7 +164,8 @@ def grasp(world, subgoal: Subgoal, params: geo.Params) -> Motion:
 
 
 def lift(world, subgoal: Subgoal, params: geo.Params) -> Motion:
-    """Raise the held object straight up, ``lift_height`` above its start (or to carrying height)."""
+    """Raise the held object, ``lift_height`` above its start (or to carrying height): straight up, or first
+    a little away from a neighbour that overhangs it (a cradle on its column)."""
     obj = subgoal.object
     if world.held != obj:
         return grasp(world, subgoal, params)
@@ -131,7 +173,32 @@ def lift(world, subgoal: Subgoal, params: geo.Params) -> Motion:
     start = world.initial.get(obj, body)
     height = max(start.bottom + params.lift_height + 0.01, geo.carry_bottom(world, obj, params))
     centre = body.pos + [0.0, 0.0, max(height - body.bottom, 0.0)]
-    return Motion([_held(world, obj, centre, tol=0.004)], GRIP, CARRY)
+    shift = _lift_shift(world, obj, centre[2])
+    if not np.any(shift):
+        return Motion([_held(world, obj, centre, tol=0.004)], GRIP, CARRY)
+    aside = body.pos + shift + [0.0, 0.0, LIFT_FIRST]
+    return Motion([_held(world, obj, aside, tol=0.006), _held(world, obj, centre + shift, tol=0.004)], GRIP, CARRY)
+
+
+def _lift_shift(world, obj: str, top: float) -> np.ndarray:
+    """The least sideways shift (away from the nearest neighbour) after which the object rises to centre
+    height ``top`` clear of every neighbour."""
+    body = world.objects[obj]
+    shapes = clearance.near(clearance.obstacles(world, obj), body.pos, 0.2)
+    if not shapes:
+        return np.zeros(3)
+    away = np.array([*away_from_neighbour(world, obj), 0.0])
+    corners = np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1])).reshape(3, -1).T * body.half
+    best, best_clear = np.zeros(3), -np.inf
+    for shift in LIFT_SHIFTS:
+        path = [body.pos + away * shift * t + [0.0, 0.0, LIFT_FIRST * t] for t in (0.5, 1.0)]
+        path += [body.pos + away * shift + [0.0, 0.0, z] for z in np.linspace(LIFT_FIRST, top - body.pos[2], 5)]
+        clear = clearance.points_clearance(np.vstack([corners + p for p in path]), shapes)
+        if clear >= LIFT_CLEARANCE:
+            return away * shift
+        if clear > best_clear:
+            best, best_clear = away * shift, clear
+    return best
 
 
 def carry(world, subgoal: Subgoal, params: geo.Params) -> Motion:
@@ -144,9 +211,9 @@ def carry(world, subgoal: Subgoal, params: geo.Params) -> Motion:
     height = bottom + (body.pos[2] - body.bottom)
     turn = _turn(world, obj, target, params)
     waypoints = []
-    if body.bottom < bottom - 0.01:
-        waypoints.append(_held(world, obj, np.array([*body.pos[:2], height]), tol=0.02))
-    waypoints.append(_held(world, obj, np.array([*geo.target_xy(world, target), height]), turn))
+    if body.bottom < bottom - 0.005:  # rise first (a tall neighbour may be right beside it)
+        waypoints.append(_held(world, obj, np.array([*body.pos[:2], height]), tol=0.01))
+    waypoints.append(_held(world, obj, np.array([*geo.target_xy(world, target), height]), turn, level=True))
     return Motion(waypoints, GRIP, CARRY)
 
 
@@ -170,7 +237,7 @@ def lower(world, subgoal: Subgoal, params: geo.Params) -> Motion:
         goal = goal - [0.0, 0.0, geo.DROP_GAP - 0.001]
     if np.linalg.norm(world.objects[obj].pos[:2] - goal[:2]) > 0.015:
         return carry(world, subgoal, params)
-    return Motion([_held(world, obj, goal, _turn(world, obj, target, params), tol=0.002)], GRIP, SLOW)
+    return Motion([_held(world, obj, goal, _turn(world, obj, target, params), tol=0.002, level=True)], GRIP, SLOW)
 
 
 def release(world, subgoal: Subgoal, params: geo.Params) -> Motion:
@@ -185,7 +252,7 @@ def release(world, subgoal: Subgoal, params: geo.Params) -> Motion:
             return Motion([Waypoint(goal + [0.0, 0.0, 0.02], rot, 0.01, speed=CARRY), Waypoint(goal, rot, 0.002)],
                           GRIP, SLOW, then=_let_go(world, obj))
     # Let go, then start rising once the fingers are clear (saves the retreat a chunk).
-    rise = Waypoint(world.pinch_pos + [0.0, 0.0, RELEASE_RISE], np.array(world.pinch_rmat), 0.01)
+    rise = Waypoint(world.pinch_pos + [0.0, 0.0, RELEASE_RISE], np.array(world.pinch_rmat), 0.01, speed=RETREAT_SPEED)
     return Motion([Waypoint(np.array(world.pinch_pos), np.array(world.pinch_rmat), 0.01, dwell=RELEASE_DWELL), rise],
                   speed=SLOW, closure=_let_go(world, obj).closure)
 
@@ -209,10 +276,10 @@ def press(world, subgoal: Subgoal, params: geo.Params) -> Motion:
 
 
 def retreat(world, subgoal: Subgoal, params: geo.Params) -> Motion:
-    """Open the hand and rise to retreat height."""
+    """Open the hand and rise to retreat height (the hand's orientation left free: the arm rises faster)."""
     # Aim past the retreat height so the hand is still moving fast when it crosses it.
     goal = np.array([*world.pinch_pos[:2], min(checks.retreat_height(world, params) + 0.06, 0.55)])
-    waypoint = Waypoint(goal, np.array(world.pinch_rmat), 0.004)
+    waypoint = Waypoint(goal, None, 0.004)
     if any(world.touching.values()):  # open before rising, so nothing is dragged along
         stay = Waypoint(np.array(world.pinch_pos), np.array(world.pinch_rmat), 0.01, dwell=RELEASE_DWELL)
         return Motion([stay, waypoint], speed=RETREAT_SPEED, closure=0.3)

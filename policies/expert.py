@@ -17,7 +17,7 @@ import numpy as np
 from engine.components import ActRequest, Subgoal
 from policies import geometry as geo
 from policies.behaviours import BEHAVIOURS, CLOSE, GRIP, SQUEEZE, Motion, nudge_away
-from policies.grasping import GAP_PER_CLOSURE, OPEN_GAP, rotation_error
+from policies.grasping import GAP_PER_CLOSURE, MIN_CLEARANCE, OPEN_GAP
 from policies.kinematics import ArmPlanner, Waypoint
 from policies.stages import StageTracker
 
@@ -28,7 +28,7 @@ logger.addHandler(logging.NullHandler())
 PAIR_GRIP = 0.05
 #: Effective finger joint speed (rad/s) under the hand's force-limited servo, and the gain toward a closure.
 FINGER_SPEED, FINGER_GAIN = 1.4, 4.0
-#: Hand turns (rad) tried for a nudge, relative to the yaw of the grasp that follows it.
+#: Hand turns (rad) tried for a nudge, relative to the object's grasp axis nearest the hand's.
 NUDGE_TURNS = (0.0, np.pi, np.pi / 2, -np.pi / 2)
 
 
@@ -71,21 +71,11 @@ class ScriptedExpert:
             raise ValueError(f"the scripted expert has no behaviour for verb '{subgoal.verb}'")
         motion = behaviour(world, subgoal, self.params)
         if motion.nudging:
+            # The first press turn (least turn from the hand's) whose closed hand keeps clear of the neighbour.
             options = [nudge_away(world, subgoal, self.params, turn) for turn in NUDGE_TURNS]
-            costs = [self._progress_cost(world, m) for m in options]
-            # The least wrist turn among the poses the arm reaches about as well as the best one (some leaned
-            # poses pass near the wrist singularity); least turn keeps the choice stable from chunk to chunk.
-            fine = [i for i, c in enumerate(costs) if c <= min(costs) + 0.02]
-            motion = options[min(fine, key=lambda i: rotation_error(world.pinch_rmat, options[i].waypoints[-1].rot))]
+            clear = [m for m in options if m.clearance >= MIN_CLEARANCE]
+            motion = clear[0] if clear else max(options, key=lambda m: m.clearance)
         return motion
-
-    def _progress_cost(self, world: Any, motion: Motion) -> float:
-        """How far a chunk of ``motion`` would leave the pinch from its first waypoint (scratch kinematics)."""
-        goal = motion.waypoints[0]
-        self._planner.plan(world.arm_qpos, world.finger_qpos, motion.waypoints[:1], self.horizon_default,
-                           lin_speed=motion.speed, arm_qvel=world.arm_qvel)
-        reached = self._planner.data.site_xpos[self._planner.robot.pinch_site]
-        return float(np.linalg.norm(goal.pos - reached))
 
     def _chunk(self, world: Any, motion: Motion, horizon: int) -> np.ndarray:
         chunk = np.zeros((horizon, 9))
@@ -97,6 +87,8 @@ class ScriptedExpert:
             chunk[:, :6] = self._planner.plan(world.arm_qpos, world.finger_qpos, [hold], horizon, arm_qvel=world.arm_qvel)
         chunk[:, 6:] = self._finger_commands(world, motion, horizon)
         arrival = self._planner.arrival
+        if motion.then_after is not None and self._planner.passed:
+            arrival = self._planner.passed[motion.then_after]
         if motion.then is not None and arrival is not None and arrival + 1 < horizon:
             chunk[arrival + 1:, 6:] = self._finger_commands(world, motion.then, horizon - arrival - 1)
         return np.clip(chunk, *self._bounds)

@@ -30,6 +30,38 @@ def wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
+def slerp(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    """Rotation matrix ``t`` of the way from ``a`` to ``b`` (about the axis of the rotation between them)."""
+    delta = np.asarray(b) @ np.asarray(a).T
+    angle = float(np.arccos(np.clip((np.trace(delta) - 1.0) / 2.0, -1.0, 1.0)))
+    if angle < 1e-9:
+        return np.array(b, dtype=float)
+    axis = np.array([delta[2, 1] - delta[1, 2], delta[0, 2] - delta[2, 0], delta[1, 0] - delta[0, 1]])
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-9:  # a half turn: any perpendicular axis will do
+        return np.array(b, dtype=float) if t >= 0.5 else np.array(a, dtype=float)
+    k = _skew(axis / norm)
+    turn = np.eye(3) + np.sin(t * angle) * k + (1.0 - np.cos(t * angle)) * k @ k
+    return turn @ np.asarray(a)
+
+
+def upright(quat: np.ndarray, limit: float = np.radians(25.0)) -> np.ndarray:
+    """The smallest rotation that turns a body with orientation ``quat`` (w, x, y, z) upright; none when it
+    leans by more than ``limit`` (it is not held the usual way: better put down as it is)."""
+    w, x, y, z = np.asarray(quat, dtype=float) / max(float(np.linalg.norm(quat)), 1e-12)
+    up = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])  # the body's z axis
+    axis = np.cross(up, [0.0, 0.0, 1.0])
+    sin, cos = float(np.linalg.norm(axis)), float(up[2])
+    if sin < 1e-9 or np.arctan2(sin, cos) > limit:
+        return np.eye(3)
+    k = _skew(axis / sin)
+    return np.eye(3) + sin * k + (1.0 - cos) * k @ k
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
 def support_height(world, target: str) -> float:
     """Height an object placed at ``target`` (object, region, bin, remembered place) rests on."""
     place = world.place_of(target)

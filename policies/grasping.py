@@ -1,9 +1,11 @@
 """Choosing a grasp: closing axis, hand tilt away from tall neighbours, finger pre-shape, hover pose.
 
 The Jaco hand closes along the pinch site's x axis; finger 1 faces fingers 2 and 3 and an object ends up
-16 mm off the pinch site along its y axis. The palm is a ~5 cm radius body from 4 cm above the pinch site
-up; near a tall neighbour (the pedestal's 7 cm column) the hand leans away about its closing axis so the
-palm clears it. All numbers below were measured on the dm_control Jaco model. Plain numpy.
+16 mm off the pinch site along its y axis. Candidate grasps (both closing directions, leans about the
+closing axis) are checked with the hand's measured shape (:mod:`policies.hand`) against the neighbours'
+shapes (:mod:`policies.clearance`) at the grasp pose, on the way down from the hover and where the fingers
+close; near a tall neighbour (the pedestal's 7 cm column) the hand leans away or tightens its pre-shape on
+that side. All numbers below were measured on the dm_control Jaco model. Plain numpy.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from policies import clearance, hand
 from policies.geometry import wrap
 
 #: Pinch-site distance behind the grasp point (along the approach axis) while hovering (m).
@@ -20,18 +23,19 @@ HOVER = 0.05
 OPEN_GAP, GAP_PER_CLOSURE = 0.054, 0.042
 #: Widest object half width the hand pinches (m), and the gap kept beside it while approaching.
 MAX_GRASP_HALF, PRESHAPE_MARGIN, TIGHT_MARGIN = 0.036, 0.014, 0.005
-#: Fingertip offsets across the closing axis in the pinch frame (fingers 1, 2, 3), their half thickness,
-#: and where a pinched object ends up (the pinch site sits 16 mm off the fingers' midline).
-FINGER_Y, FINGER_RADIUS, GRASP_CENTRE_Y = (-0.017, -0.045, 0.016), 0.01, -0.016
-#: Palm bands: (height above the pinch site, radius) — what must clear tall neighbours.
-PALM_BANDS = ((0.043, 0.038), (0.073, 0.056), (0.13, 0.058))
-MAX_TILT, NUDGE_MAX_TILT = np.radians(12.0), np.radians(38.0)
+#: Where a pinched object ends up along the pinch frame's y (the pinch site sits 16 mm off the fingers'
+#: midline), and the least gap (m) kept under the lowest fingertip of a leaning hand.
+GRASP_CENTRE_Y, FLOOR_GAP = -0.016, 0.002
+#: The most (m) a leaning grasp may raise the pinch to keep its lowest fingertip off the support.
+MAX_RAISE = 0.008
+#: Leans (rad, about the closing axis) a grasp may take to keep the hand clear of neighbours.
+MAX_TILT = np.radians(20.0)
+TILTS = np.radians(np.arange(-20.0, 20.1, 5.0))
+#: Neighbours farther than this from the object cannot touch the hand grasping it (m).
+REACH = 0.4
 #: Fingers 2 and 3 leave a 35 mm gap between them: a side narrower than this slips through it.
 MIN_SPAN = 0.04
-MIN_CLEARANCE, SAFE_CLEARANCE = 0.003, 0.012
-#: Distance from a tall neighbour a nudged object is dragged to, and the pinch height over an object's top
-#: when pressing on it with closed fingers (their tips reach ~5 mm below the pinch site).
-NUDGE_GAP, PRESS_DEPTH = 0.085, -0.008
+MIN_CLEARANCE, SAFE_CLEARANCE = 0.004, 0.012
 #: Pinch height below the object's top when grasping: the fingertips sweep ~7 mm below the pinch site.
 GRASP_BELOW_TOP = 0.012
 
@@ -50,6 +54,8 @@ class GraspPose:
     closures: tuple[float, float, float] = (0.5, 0.5, 0.5)
     #: False when no grasp keeps the fingers and palm clear: the object must be nudged away first.
     feasible: bool = True
+    #: How far the hand stays from neighbours on the way down and while closing (m; inf: none near).
+    clearance: float = float("inf")
 
     @property
     def closure(self) -> float:
@@ -58,57 +64,99 @@ class GraspPose:
 
 
 def grasp_pose(world, obj: str) -> GraspPose:
-    """The best grasp of ``obj`` in ``world``: finger clearance first, then the short side, then a small turn."""
+    """The best grasp of ``obj`` in ``world``: hand clearance first, then little wrist turn, the short side and
+    little lean (memoised per world snapshot: the expert and the checks ask for it several times)."""
+    key = (id(world), obj)
+    hit = _MEMO.get(key)
+    if hit is not None and hit[0] is world:
+        return hit[1]
+    pose = _best_grasp(world, obj)
+    if len(_MEMO) >= 16:
+        _MEMO.pop(next(iter(_MEMO)))
+    _MEMO[key] = (world, pose)
+    return pose
+
+
+_MEMO: dict[tuple[int, str], tuple[object, GraspPose]] = {}
+
+
+def grasp_with_yaw(world, obj: str, yaw: float) -> GraspPose:
+    """The best grasp of ``obj`` whose closing axis points along ``yaw`` (one of its grasp axes)."""
+    return _best_grasp(world, obj, yaw)
+
+
+def _best_grasp(world, obj: str, only: float | None = None) -> GraspPose:
+    """Score every candidate (closing direction, lean); ``only`` keeps the direction nearest that yaw."""
     body = world.objects[obj]
+    shapes = clearance.near(clearance.obstacles(world, obj), body.pos, REACH)
     best, best_score = None, -np.inf
-    for yaw, half in _candidates(body, world.pinch_yaw):
-        tilt, lean = _tilt(world, obj, yaw)
+    candidates = _candidates(body, world.pinch_yaw)
+    if only is not None:
+        candidates = [min(candidates, key=lambda c: abs(wrap(c[0] - only)))]
+    for yaw, half in candidates:
         # The hand moves toward the chosen grasp, which favours it more: a stateless hysteresis.
         near = float(np.linalg.norm(body.pos[:2] - GRASP_CENTRE_Y * np.array([np.sin(yaw), -np.cos(yaw)])
                                     - world.pinch_pos[:2]))
-        tilt = min(tilt, MAX_TILT + 0.1) * lean
-        clearance, closures = _preshape(world, obj, yaw, half)
-        score = (_score(clearance, abs(tilt), half == body.grasp_half, abs(wrap(yaw - world.pinch_yaw)))
-                 - 20 * _drop(tilt) - 10 * near)
-        if score > best_score:
-            best, best_score = (yaw, half, float(np.clip(tilt, -MAX_TILT, MAX_TILT)), closures), score
-    feasible = best_score > -5.0
-    yaw, half, tilt, closures = best
-    rot = _tilted(yaw, tilt)
-    z = min(max(body.top - GRASP_BELOW_TOP, 0.5 * (body.top + body.bottom)), body.top - 0.006) + _drop(tilt)
+        turn = abs(wrap(yaw - world.pinch_yaw))
+        for tilt in (TILTS if shapes else (0.0,)):
+            rot = _tilted(yaw, float(tilt))
+            pos, raised = _grasp_point(body, rot, half)
+            clear, closures = _preshape(shapes, pos, rot, half)
+            # A raised hand pinches the object near its top edge, where it slips out: a little is fine.
+            score = (_score(clear, abs(float(tilt)), half == body.grasp_half, turn) - 60 * raised - 10 * near
+                     - (10.0 if raised > MAX_RAISE else 0.0))
+            if score > best_score:
+                best, best_score = (yaw, half, float(tilt), pos, rot, closures, clear), score
+    yaw, half, tilt, pos, rot, closures, clear = best
+    return GraspPose(pos=pos, rot=rot, hover=pos - HOVER * rot[:, 2], yaw=yaw, half=half, tilt=abs(tilt),
+                     closures=closures, feasible=best_score > -5.0, clearance=float(clear))
+
+
+def _grasp_point(body, rot: np.ndarray, half: float) -> tuple[np.ndarray, float]:
+    """Pinch position for a grasp with rotation ``rot``: the object centred between the fingers, the pinch
+    ``GRASP_BELOW_TOP`` under its top, raised as far as a leaning hand's lowest fingertip needs to stay off
+    the object's support; and that raise."""
+    z = min(max(body.top - GRASP_BELOW_TOP, 0.5 * (body.top + body.bottom)), body.top - 0.006)
     shift = GRASP_CENTRE_Y * rot[:2, 1]
     pos = np.array([body.pos[0] - shift[0], body.pos[1] - shift[1], z])
-    return GraspPose(pos=pos, rot=rot, hover=pos - HOVER * rot[:, 2], yaw=yaw, half=half, tilt=abs(tilt),
-                     closures=closures, feasible=feasible)
+    closures = (closure_for(half), closure_for(half, TIGHT_MARGIN), (OPEN_GAP - half) / GAP_PER_CLOSURE)
+    lowest = min(float(np.min(hand.finger_points(f, c) @ rot[2])) for f in range(3) for c in closures) + z
+    raised = max(0.0, body.bottom + FLOOR_GAP - lowest)
+    return pos + [0.0, 0.0, raised], raised
 
 
-def _preshape(world, obj: str, yaw: float, half: float) -> tuple[float, tuple[float, float, float]]:
-    """Per side, the widest pre-shape whose fingertips clear neighbours; the worst clearance left."""
+def _preshape(shapes, pos: np.ndarray, rot: np.ndarray, half: float) -> tuple[float, tuple[float, float, float]]:
+    """Per side (finger 1; fingers 2 and 3), the widest pre-shape whose fingers clear neighbours on the way
+    down and where they close; with the palm's clearance, the worst clearance left."""
     wide, tight = closure_for(half), closure_for(half, TIGHT_MARGIN)
-    sides = []
-    # The fingers sweep inward from their pre-shape to the object's side: check where they close, too.
-    sweep = finger_clearance(world, obj, yaw, half + FINGER_RADIUS, 1.0), finger_clearance(world, obj, yaw, half + FINGER_RADIUS, -1.0)
-    for side, closing in zip((1.0, -1.0), sweep):
-        clear_wide = min(finger_clearance(world, obj, yaw, finger_reach(wide), side), closing)
-        if clear_wide >= SAFE_CLEARANCE:
-            sides.append((clear_wide, wide))
-        else:
-            sides.append((min(finger_clearance(world, obj, yaw, finger_reach(tight), side), closing), tight))
-    (clear_a, closure_a), (clear_b, closure_b) = sides
-    return min(clear_a, clear_b), (closure_a, closure_b, closure_b)
+    if not shapes:
+        return np.inf, (wide, wide, wide)
+    hover = pos - HOVER * rot[:, 2]
+    contact = float(np.clip((OPEN_GAP - half) / GAP_PER_CLOSURE, 0.0, 1.0))
+    palm = hand.palm_points() @ rot.T
+    groups = [palm + p for p in (pos, 0.5 * (pos + hover), hover)]
+    # Per finger: pre-shaped wide and tight on the way down (grasp and hover poses), closing on contact.
+    for finger in range(3):
+        for closure, where in ((wide, (pos, hover)), (tight, (pos, hover)), (contact, (pos,))):
+            local = hand.finger_points(finger, closure) @ rot.T
+            groups.append(np.vstack([local + p for p in where]))
+    clear = clearance.segment_clearances(groups, shapes)
+    palm_clear, fingers = float(np.min(clear[:3])), clear[3:].reshape(3, 3)
+    chosen = []
+    for side in ((0,), (1, 2)):
+        at_wide = float(min(min(fingers[f, 0], fingers[f, 2]) for f in side))
+        at_tight = float(min(min(fingers[f, 1], fingers[f, 2]) for f in side))
+        chosen.append((at_wide, wide) if at_wide >= SAFE_CLEARANCE else max((at_wide, wide), (at_tight, tight)))
+    (clear_a, closure_a), (clear_b, closure_b) = chosen
+    return min(palm_clear, clear_a, clear_b), (closure_a, closure_b, closure_b)
 
 
-def _drop(tilt: float) -> float:
-    """How far the lowest fingertip sinks below the pinch site when the hand leans by ``tilt``."""
-    return max(0.0, max(y * np.sin(tilt) for y in FINGER_Y))
-
-
-def _score(clearance: float, tilt: float, short: bool, turn: float) -> float:
-    """Prefer grasps whose fingers clear neighbours by ``MIN_CLEARANCE``, then little wrist turn (a radian
+def _score(clear: float, tilt: float, short: bool, turn: float) -> float:
+    """Prefer grasps whose hand clears neighbours by ``MIN_CLEARANCE``, then little wrist turn (a radian
     takes the wrist ~1.4 s), then the short side, then little tilt."""
-    feasible = clearance >= MIN_CLEARANCE and tilt <= MAX_TILT
-    tight = 100.0 * max(SAFE_CLEARANCE - clearance, 0.0)  # smooth, so a grasp near the limit does not flicker
-    return (0.0 if feasible else -10.0) + 10.0 * min(clearance, 0.02) - tight - turn + (0.3 if short else 0.0) - 0.5 * tilt
+    feasible = clear >= MIN_CLEARANCE and tilt <= MAX_TILT + 1e-9
+    tight = 100.0 * max(SAFE_CLEARANCE - clear, 0.0)  # smooth, so a grasp near the limit does not flicker
+    return (0.0 if feasible else -10.0) + 10.0 * min(clear, 0.02) - tight - turn + (0.3 if short else 0.0) - 1.5 * tilt
 
 
 def _candidates(body, current: float) -> list[tuple[float, float]]:
@@ -123,25 +171,6 @@ def _candidates(body, current: float) -> list[tuple[float, float]]:
     return [(wrap(axis + flip), half) for axis, half in axes for flip in (0.0, np.pi)]
 
 
-def _tilt(world, obj: str, yaw: float) -> tuple[float, float]:
-    """Lean (rad) about the closing axis that lets the palm clear tall neighbours, and its sign."""
-    body = world.objects[obj]
-    y_axis = np.array([np.sin(yaw), -np.cos(yaw)])
-    need, sign = 0.0, 1.0
-    for name, other in world.objects.items():
-        if name == obj:
-            continue
-        gap = other.gap(body.pos)
-        away = body.pos[:2] - other.pos[:2]
-        along = float(y_axis @ away) / max(float(np.linalg.norm(away)), 1e-9)
-        for height, radius in PALM_BANDS:
-            if other.top > body.top + height - 0.03 and gap < radius:
-                tan = (radius - gap) / (height * max(abs(along), 0.2))
-                if np.arctan(tan) > need:
-                    need, sign = float(np.arctan(tan)), 1.0 if along >= 0 else -1.0
-    return need, sign
-
-
 def _tilted(yaw: float, tilt: float) -> np.ndarray:
     """Pinch rotation: z down, closing axis at ``yaw``, leaned by ``tilt`` about the closing axis so the
     wrist moves toward the pinch frame's +y (negative ``tilt``: toward -y)."""
@@ -153,33 +182,6 @@ def _tilted(yaw: float, tilt: float) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
-@dataclass(frozen=True)
-class Nudge:
-    """Drag an object away from a tall neighbour with the closed fingertips pressed on its top."""
-
-    start: np.ndarray
-    end: np.ndarray
-    rot: np.ndarray
-
-
-def nudge(world, obj: str, turn: float = 0.0) -> Nudge:
-    """Where to press on ``obj`` and how far to drag it so that a clean grasp becomes possible; ``turn``
-    rotates the (closed, so symmetric enough) hand about the vertical."""
-    body = world.objects[obj]
-    gap, other = min(((o.gap(body.pos), o) for n, o in world.objects.items() if n != obj), key=lambda item: item[0])
-    away = body.pos[:2] - np.clip(body.pos[:2], other.pos[:2] - other.half[:2], other.pos[:2] + other.half[:2])
-    if other.radius > 0 or np.linalg.norm(away) < 1e-9:
-        away = body.pos[:2] - other.pos[:2]
-    away = away / max(float(np.linalg.norm(away)), 1e-9)
-    tilt = max((np.arctan((r - gap) / h) for h, r in PALM_BANDS if r > gap and other.top > body.top + h - 0.03),
-               default=0.0)
-    yaw = wrap(body.yaw + np.round((world.pinch_yaw - body.yaw) / np.pi) * np.pi + turn)
-    rot = leaned(yaw, min(float(tilt) + 0.05, NUDGE_MAX_TILT), away)
-    start = np.array([body.pos[0], body.pos[1], body.top + PRESS_DEPTH])
-    end = start + np.array([*away, 0.0]) * float(np.clip(NUDGE_GAP - gap, 0.01, 0.06))
-    return Nudge(start=start, end=end, rot=rot)
-
-
 def leaned(yaw: float, tilt: float, toward: np.ndarray) -> np.ndarray:
     """Pinch rotation with the closing axis at ``yaw``, the wrist leaned by ``tilt`` toward ``toward`` (x, y)."""
     base = _tilted(yaw, 0.0)
@@ -188,28 +190,6 @@ def leaned(yaw: float, tilt: float, toward: np.ndarray) -> np.ndarray:
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     turn = np.eye(3) + np.sin(tilt) * k + (1 - np.cos(tilt)) * k @ k
     return turn @ base
-
-
-def finger_reach(closure: float) -> float:
-    """Outer reach of the fingertips from the pinch axis at ``closure``."""
-    return float(np.interp(closure, (0.0, 0.5, 1.0), (0.098, 0.057, 0.031)))
-
-
-def finger_clearance(world, obj: str, yaw: float, reach: float, side: float) -> float:
-    """Horizontal gap between one side's fingertips (``side`` +1: finger 1, -1: fingers 2 and 3) pinching
-    ``obj`` at ``yaw`` and the nearest other object."""
-    centre = world.objects[obj].pos[:2]
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.array([[c, s], [s, -c]])  # columns: the pinch frame's x and y, seen from above
-    tips = (FINGER_Y[0],) if side > 0 else FINGER_Y[1:]
-    best = np.inf
-    for y in tips:
-        for dy in (-FINGER_RADIUS, FINGER_RADIUS):
-            point = centre + rot @ np.array([side * reach, y + dy - GRASP_CENTRE_Y])
-            for name, other in world.objects.items():
-                if name != obj:
-                    best = min(best, other.gap(point))
-    return best
 
 
 def closure_for(half: float, margin: float = 0.0) -> float:
