@@ -314,13 +314,16 @@ class AgentLoop:
         if depth > len(self.compiled.routes):
             raise EskError(f"route redirects loop at '{name}'")
         route = self.compiled.routes[name]
+        tried = {name}
         while route.budget and not state.budget_left(route.budget):
-            if route.on_exhausted is None:
-                self.record_failure(state, Failure(state.step, "runtime", state.phase, "budget_exhausted", False, None, f"route '{route.name}': budget '{route.budget}' spent", {"budget": route.budget}))
+            fallback = route.on_exhausted if route.on_exhausted not in tried else None
+            message = f"route '{route.name}': budget '{route.budget}' spent"
+            self.record_failure(state, Failure(state.step, "runtime", state.phase, "budget_exhausted", False, fallback, message, {"budget": route.budget, "route": route.name}))
+            if fallback is None:
                 state.done = f"budget:{route.budget}"
                 return
-            self.record_failure(state, Failure(state.step, "runtime", state.phase, "budget_exhausted", False, route.on_exhausted, f"route '{route.name}': budget '{route.budget}' spent", {"budget": route.budget, "route": route.name}))
-            route = self.compiled.routes[route.on_exhausted]
+            route = self.compiled.routes[fallback]
+            tried.add(fallback)
         if route.budget and route.budget != CHUNKS_PER_SUBGOAL:
             state.route_uses[route.budget] += 1
         if route.effect_fn is not None:
