@@ -8,8 +8,10 @@ to the same seed and step those actions with nothing else. Resets are excluded f
 medians over episodes measured in this one run:
 
 - ``loop/bare``: everything the loop does (engine, observation capture, trace, expert, oracle) over stepping;
-- ``engine/bare``: the runtime alone — guards, invalidation, context, trace, machine — over stepping
-  (loop time minus the env's, the actor's and the verifier's own time).
+- ``engine/bare``: the runtime alone — guards, invalidation, context, trace, machine, the skills' own
+  bookkeeping — over stepping (loop time minus the env's, the actor's and the verifier's own time).
+
+``--trace full`` (default, as `esk run`) records artifact values; ``summary`` only summaries; ``off`` none.
 """
 
 from __future__ import annotations
@@ -49,11 +51,12 @@ class Recording:
         self.step_s += time.perf_counter() - t0
 
 
-def one(loop: Any, env: Any, seed: int, tmp: Path) -> dict[str, float]:
+def one(loop: Any, env: Any, seed: int, tmp: Path, trace: str) -> dict[str, float]:
     rec = Recording(env)
-    writer = TraceWriter(tmp / f"s{seed}.jsonl")
-    result = loop.run_episode(seed, observers=[writer])
-    writer.close()
+    writer = TraceWriter(tmp / f"s{seed}.jsonl", values=trace == "full") if trace != "off" else None
+    result = loop.run_episode(seed, observers=[writer] if writer else [])
+    if writer:
+        writer.close()
     env.step = rec._step
     reset_s = _time_reset(env, seed)
     loop_s = result.wall_s - reset_s
@@ -77,16 +80,17 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="+", default=["lift_brick", "put_box_in_zone"])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--vision", action="store_true")
+    parser.add_argument("--trace", choices=["full", "summary", "off"], default="full", help="full: values too (the default of esk run); summary: run.trace.values=false")
     args = parser.parse_args()
     load_builtins()
-    print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}; medians over {args.seeds} episodes; resets excluded) ==")
+    print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} episodes; resets excluded) ==")
     print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'engine/bare':>12s} {'success':>8s}")
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks:
             overrides = [f"task={task}"] + (["env.vision=true"] if args.vision else [])
             loop, c = build_loop(validate_config(compose(overrides)))
             loop.run_episode(10_000)  # warm-up: first-call costs are not the loop's
-            rows = [one(loop, c.env, s, Path(tmp)) for s in range(args.seeds)]
+            rows = [one(loop, c.env, s, Path(tmp), args.trace) for s in range(args.seeds)]
             med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
             ratio = statistics.median(r["loop"] / r["bare"] - 1 for r in rows)
             eng = statistics.median(r["engine"] / r["bare"] for r in rows)
