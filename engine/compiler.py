@@ -19,6 +19,7 @@ from engine.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, C
 from engine.errors import ConfigError, unknown_name
 from engine.registry import EFFECTS, PREDICATES, SKILLS
 from engine.spec import AUTO, FINISH, TERMINALS, LoopSpec, PayloadField, Requirement, SkillSpec
+from engine.state import FAILURE
 
 _PY_TYPES = {"int": int, "float": float, "str": str, "bool": bool}
 
@@ -237,7 +238,7 @@ def _compile_phase(spec: LoopSpec, name: str, order: tuple[str, ...], skills: Ma
 
 
 def _check_producers(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill], path: str) -> None:
-    produced: set[str] = set()
+    produced: set[str] = {FAILURE} & set(spec.artifacts)  # the runtime writes failure evidence itself
     for p in phases.values():
         for s in p.skills:
             produced |= skills[s].writes

@@ -42,7 +42,7 @@ from engine.guards import ActionChunk, admissible, g_advance, g_finish, guard, r
 from engine.machine import PhaseMachine
 from engine.skill_context import ContractViolation, EffectContext, EnvView, ExecutionReport, SkillContext
 from engine.spec import FINISH, TERMINALS
-from engine.state import CHUNKS_PER_SUBGOAL, EpisodeState, Failure
+from engine.state import CHUNKS_PER_SUBGOAL, FAILURE, EpisodeState, Failure
 from engine.stats import EpisodeStats
 from engine.values import summarize
 
@@ -303,8 +303,10 @@ class AgentLoop:
         return Failure(state.step, skill.name, state.phase, code, infra, route, message, evidence)
 
     def record_failure(self, state: EpisodeState, failure: Failure) -> None:
-        """Append failure evidence to the state and announce it."""
+        """Append failure evidence to the state and announce it (and store it, if the loop declares ``failure``)."""
         state.failures.append(failure)
+        if FAILURE in state.store.dag.depends_on:
+            self.write(state, FAILURE, failure, producer=failure.source)
         self._emit(FailureRecorded(failure.step, phase=failure.phase, source=failure.source, code=failure.code, infra=failure.infra, route=failure.route, message=failure.message, evidence=failure.evidence))
 
     # ------------------------------------------------------------ routes and transitions

@@ -29,7 +29,7 @@ class Recovery:
 @SKILLS.register("recover")
 def recover(ctx: SkillContext) -> SkillResult:
     """Map the latest failure code to a strategy (``params.strategies``, with a ``default``) and route there."""
-    failure = ctx.last_failure
+    failure = ctx.read("failure", None) or ctx.last_failure
     code = failure.code if failure else "unknown"
     strategies = dict(ctx.params.get("strategies", {}))
     strategy = strategies.get(code, strategies.get("default", "retry"))

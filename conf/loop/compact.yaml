@@ -14,7 +14,8 @@ artifacts:
   action_chunk:     {depends_on: [subgoal, observation]}
   execution_report: {depends_on: [action_chunk]}
   verification:     {depends_on: [execution_report, observation]}
-  recovery:         {}
+  failure:          {}
+  recovery:         {depends_on: [failure]}
 
 skills:
   capture_observation: {phase: [sense, check], fn: capture_observation, writes: [observation]}
@@ -50,9 +51,8 @@ skills:
   recover:
     phase: recover
     fn: recover
-    reads: [plan, subgoal]
+    reads: [plan, subgoal, failure]
     writes: [recovery]
-    requires: [{failure_recorded: {}}]
     routes: [retry, regrasp, abort]
     params: {strategies: {object_dropped: regrasp, default: retry}, regrasp_from: approach}
 

@@ -16,7 +16,8 @@ artifacts:
   action_chunk:     {depends_on: [subgoal, observation], doc: "a bounded command sequence, checked by R_act"}
   execution_report: {depends_on: [action_chunk], doc: "what executing the chunk did"}
   verification:     {depends_on: [execution_report, observation], doc: "the verifier's judgement and route"}
-  recovery:         {doc: "the strategy recovery chose and the subgoals it inserts"}
+  failure:          {doc: "the latest failure evidence (the runtime writes every failure here)"}
+  recovery:         {depends_on: [failure], doc: "the strategy recovery chose for that failure"}
 
 skills:
   capture_observation:
@@ -93,10 +94,9 @@ skills:
     phase: recover
     fn: recover
     doc: failure code -> strategy -> re-entry route
-    reads: [plan, subgoal]
+    reads: [plan, subgoal, failure]
     optional: [verification]
     writes: [recovery]
-    requires: [{failure_recorded: {}}]
     routes: [retry, regrasp, replan, reobserve, skip, abort]
     params:
       strategies:

@@ -241,3 +241,11 @@ def test_task_validation_names_the_key() -> None:
     with pytest.raises(ConfigError) as err:
         validate_toy_task(data)
     assert err.value.one_line() == "task.success.red_disc: unknown name 'gren_zone'; did you mean 'green_zone'?"
+
+
+def test_every_failure_gets_its_own_recovery() -> None:
+    """The recovery artifact depends on the failure evidence: a second drop is recovered like the first."""
+    loop, _ = toy_loop(faults=[{"kind": "drop_held", "on_verb": "carry", "times": 2}])
+    result = loop.run_episode(0)
+    assert result.stats["faults"] == {"drop_held": 2} and result.stats["routes"].get("regrasp") == 2
+    assert result.stats["recoveries"] == 2 and result.success
