@@ -227,7 +227,7 @@ class AgentLoop:
         total = len(plan.status) if plan is not None and hasattr(plan, "status") else 0
         timers = dict(self.timers)
         timers["engine"] = max(0.0, wall - sum(v for k, v in timers.items() if k != "skills"))
-        result = EpisodeResult(episode, seed, success, state.done or "", self.env.steps, wall, stats.to_dict(), timers, done, total)
+        result = EpisodeResult(episode, seed, success, state.done or "", self.env.steps, wall, stats.to_dict(), timers, done, total, extra={"finish_reason": state.finish_reason})
         self._emit(EpisodeEnd(state.step, reason=result.reason, success=success, env_steps=self.env.steps, stats=result.to_summary()))
         return result
 
@@ -256,6 +256,7 @@ class AgentLoop:
         elif isinstance(d, AdvanceStage):
             self._transition(state, "advance")
         else:
+            state.finish_reason = d.reason  # type: ignore[union-attr]
             self._transition(state, "finish", detail=d.reason)  # type: ignore[union-attr]
 
     def _block(self, state: EpisodeState, d_json: dict[str, Any], blocked: Blocked, labels: list[str]) -> None:

@@ -60,6 +60,7 @@ class EpisodeState:
         self._chunk_key = -1
         self._chunks_on_key = 0
         self.done: str | None = None  # why the episode ended: finish, abort, budget, time
+        self.finish_reason = ""  # what the scheduler said when it proposed FinishRun
 
     @property
     def chunks_on_subgoal(self) -> int:
