@@ -2,8 +2,9 @@
 
 Terminal success alone hides why an agent fails, so next to the success table the report gives the
 diagnostics the paper asks for: subgoal progress, blocked decisions by code, low-level failures by code,
-verification errors (the verifier said finish, the evaluator said no), recoveries, infrastructure
-failures, and time split into env / actor / verifier / scheduler / engine.
+verification errors (the verifier said finish, the evaluator said no), episodes the scheduler ended
+because nothing was admissible, recoveries, infrastructure failures, and time split into env / actor /
+verifier / scheduler / engine.
 
 Episodes are de-duplicated by (config hash, seed), so a resumed or re-run sweep never counts one twice.
 """
@@ -61,6 +62,7 @@ class Cell:
             "infra_failures": sum(r["infra_failures"] for r in rows),
             "infra_by_code": _sum_counts(rows, "infra_by_code"),
             "verification_errors": sum(1 for r in rows if r.get("reason") == "finish" and not r["success"]),
+            "scheduler_stuck": sum(1 for r in rows if str(r.get("finish_reason", "")).startswith("stuck")),
             "time_s": {k: round(times[k], 3) for k in TIME_PARTS},
             "wall_s": round(sum(r["wall_s"] for r in rows), 3),
             "runs": len(self.runs),
@@ -119,7 +121,7 @@ def build_report(root: str | Path) -> dict[str, Any]:
 
 def _totals(stats: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"episodes": sum(s["episodes"] for s in stats), "successes": sum(s["successes"] for s in stats)}
-    for key in ("recoveries", "blocked", "infra_failures", "verification_errors"):
+    for key in ("recoveries", "blocked", "infra_failures", "verification_errors", "scheduler_stuck"):
         out[key] = sum(s[key] for s in stats)
     for key in ("blocked_by_code", "failures_by_code", "infra_by_code"):
         c: Counter[str] = Counter()
@@ -146,12 +148,12 @@ def to_markdown(report: dict[str, Any]) -> str:
         lines.append(f"| {t} | " + " | ".join(_pct(cells.get(a)) for a in abl) + " |")
     lines.append("| **macro avg.** | " + " | ".join(f"**{100 * report['macro'][a]:.1f}**" for a in abl) + " |")
     lines += ["", "## Diagnostics (all tasks)", ""]
-    lines.append("| ablation | episodes | subgoal progress | recoveries | blocked | verification errors | infra failures | failures by code | blocked by code |")
-    lines.append("|---|---:|---:|---:|---:|---:|---:|---|---|")
+    lines.append("| ablation | episodes | subgoal progress | recoveries | blocked | verification errors | scheduler stuck | infra failures | failures by code | blocked by code |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---|---|")
     for a in abl:
         tot = report["totals"][a]
         lines.append(
-            f"| {a} | {tot['episodes']} | {100 * tot['subgoal_progress']:.1f}% | {tot['recoveries']} | {tot['blocked']} | {tot['verification_errors']} | "
+            f"| {a} | {tot['episodes']} | {100 * tot['subgoal_progress']:.1f}% | {tot['recoveries']} | {tot['blocked']} | {tot['verification_errors']} | {tot['scheduler_stuck']} | "
             f"{tot['infra_failures']} | {_codes(tot['failures_by_code'])} | {_codes(tot['blocked_by_code'])} |"
         )
     lines += ["", "## Time (s, summed over episodes)", "", "| ablation | " + " | ".join(TIME_PARTS) + " |", "|---|" + "---:|" * len(TIME_PARTS)]
