@@ -28,9 +28,7 @@ from engine.events import (
     PhaseChanged,
     SkillRan,
 )
-from engine.state import CHUNKS_PER_SUBGOAL, SUBGOAL
-
-PLAN = "plan"
+from engine.state import CHUNKS_PER_SUBGOAL, PLAN, SUBGOAL
 
 
 class ContextBuilder:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from engine.artifacts import stamp_of
 from engine.compiled import Check, CompiledLoop, CompiledSkill
 from engine.components import ActionSpec
 from engine.decisions import AdvanceStage, Blocked, BlockCode, Decision, FinishRun, RunSkill
@@ -168,7 +169,7 @@ def _stale_context(chunk: ActionChunk, state: EpisodeState, chunk_kind: str, env
     for kind, version in chunk.context:
         if store.version(kind) != version or not store.is_fresh(kind):
             return f"'{kind}' changed or went stale since the chunk was computed"
-        stamp = getattr(store.value(kind), "step", None)
+        stamp = stamp_of(store.value(kind))
         if kind in store.dag.volatile and stamp is not None and stamp != env_steps:
             return f"'{kind}' was captured at env step {stamp}, the env is at {env_steps}"
     return ""

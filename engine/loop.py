@@ -42,7 +42,7 @@ from engine.guards import ActionChunk, admissible, g_advance, g_finish, guard, r
 from engine.machine import PhaseMachine
 from engine.skill_context import ContractViolation, EffectContext, EnvView, ExecutionReport, SkillContext
 from engine.spec import FINISH, TERMINALS
-from engine.state import CHUNKS_PER_SUBGOAL, FAILURE, EpisodeState, Failure
+from engine.state import CHUNKS_PER_SUBGOAL, FAILURE, PLAN, SUBGOAL, EpisodeState, Failure
 from engine.stats import EpisodeStats
 from engine.values import summarize
 
@@ -222,7 +222,7 @@ class AgentLoop:
             self.timers["env"] += time.perf_counter() - t0
 
     def _finish_episode(self, state: EpisodeState, stats: EpisodeStats, seed: int, episode: int, success: bool, wall: float) -> EpisodeResult:
-        plan = state.store.value("plan")
+        plan = state.store.value(PLAN)
         done = sum(s == "done" for s in plan.status) if plan is not None and hasattr(plan, "status") else 0
         total = len(plan.status) if plan is not None and hasattr(plan, "status") else 0
         timers = dict(self.timers)
@@ -415,7 +415,7 @@ class AgentLoop:
             if executed:
                 state.store.world_changed(env.steps)
                 state.count_chunk()
-                subgoal = state.store.value("subgoal")
+                subgoal = state.store.value(SUBGOAL)
                 text = getattr(getattr(subgoal, "subgoal", None), "text", None)
                 self._emit(ChunkExecuted(state.step, skill=skill.name, horizon=chunk.horizon, executed=executed, env_steps=env.steps, subgoal=text, seconds=dt))
         return ExecutionReport(chunk.horizon, executed, env.steps, truncated, dt)

@@ -11,6 +11,8 @@ from engine.compiled import CompiledLoop
 
 #: The artifact kind holding the active subgoal; chunk budgets count per version of it.
 SUBGOAL = "subgoal"
+#: The artifact kind holding the plan (with statuses); summaries report progress through it.
+PLAN = "plan"
 #: The artifact kind the runtime writes every failure into, if the loop declares it (recovery depends on it).
 FAILURE = "failure"
 #: Budget name counting chunks executed on the active subgoal (every other budget counts route uses).

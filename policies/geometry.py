@@ -6,9 +6,14 @@ there), so the two agree by construction. Plain numpy over :class:`envs.world.Wo
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
 
 #: Gap left under an object lowered onto its support before the fingers open (m).
 DROP_GAP = 0.006
@@ -136,3 +141,26 @@ def subgoal_target(plan, index: int, obj: str | None) -> str | None:
         if subgoal.object == obj and subgoal.target is not None:
             return subgoal.target
     return None
+
+
+def per_snapshot(size: int) -> Callable[[Callable[[Any, str], T]], Callable[[Any, str], T]]:
+    """Memoise ``fn(world, obj)`` per world snapshot (by identity; the entry keeps the snapshot alive, so
+    an id is never reused while cached) — the expert and the checks ask the same question several times."""
+
+    def decorate(fn: Callable[[Any, str], T]) -> Callable[[Any, str], T]:
+        memo: dict[tuple[int, str], tuple[Any, T]] = {}
+
+        @functools.wraps(fn)
+        def cached(world: Any, obj: str) -> T:
+            hit = memo.get((id(world), obj))
+            if hit is not None and hit[0] is world:
+                return hit[1]
+            value = fn(world, obj)
+            if len(memo) >= size:
+                memo.pop(next(iter(memo)))
+            memo[(id(world), obj)] = (world, value)
+            return value
+
+        return cached
+
+    return decorate

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies import clearance, hand
-from policies.geometry import wrap
+from policies.geometry import per_snapshot, wrap
 
 #: Pinch-site distance behind the grasp point (along the approach axis) while hovering (m).
 HOVER = 0.05
@@ -63,21 +63,11 @@ class GraspPose:
         return float(np.mean(self.closures))
 
 
+@per_snapshot(16)
 def grasp_pose(world, obj: str) -> GraspPose:
     """The best grasp of ``obj`` in ``world``: hand clearance first, then little wrist turn, the short side and
     little lean (memoised per world snapshot: the expert and the checks ask for it several times)."""
-    key = (id(world), obj)
-    hit = _MEMO.get(key)
-    if hit is not None and hit[0] is world:
-        return hit[1]
-    pose = _best_grasp(world, obj)
-    if len(_MEMO) >= 16:
-        _MEMO.pop(next(iter(_MEMO)))
-    _MEMO[key] = (world, pose)
-    return pose
-
-
-_MEMO: dict[tuple[int, str], tuple[object, GraspPose]] = {}
+    return _best_grasp(world, obj)
 
 
 def grasp_with_yaw(world, obj: str, yaw: float) -> GraspPose:

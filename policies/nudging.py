@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from policies import clearance
-from policies.geometry import wrap
+from policies.geometry import per_snapshot, wrap
 from policies.grasping import MIN_CLEARANCE, REACH, SAFE_CLEARANCE, GraspPose, closure_for, grasp_with_yaw, leaned
 
 #: Pinch height over the object's top when pressing (the closed fingertips reach ~6 mm below the pinch),
@@ -88,20 +88,10 @@ def away_from_neighbour(world, obj: str) -> np.ndarray:
     return away / max(float(np.linalg.norm(away)), 1e-9)
 
 
+@per_snapshot(8)
 def planned_drag(world, obj: str) -> tuple[float, GraspPose | None]:
     """The drag length that makes a clean grasp fit, and that grasp (memoised per world snapshot)."""
-    key = (id(world), obj)
-    hit = _MEMO.get(key)
-    if hit is not None and hit[0] is world:
-        return hit[1]
-    result = _drag(world, obj)
-    if len(_MEMO) >= 8:
-        _MEMO.pop(next(iter(_MEMO)))
-    _MEMO[key] = (world, result)
-    return result
-
-
-_MEMO: dict[tuple[int, str], tuple[object, tuple[float, GraspPose | None]]] = {}
+    return _drag(world, obj)
 
 
 def _drag(world, obj: str) -> tuple[float, GraspPose | None]:
