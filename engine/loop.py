@@ -360,24 +360,25 @@ class AgentLoop:
 
     def write(self, state: EpisodeState, kind: str, value: Any, producer: str) -> Any:
         """Store an artifact and announce it (and whatever it made stale)."""
-        store = state.store
-        dependents = store.dag.dependents.get(kind, ())
-        before = frozenset(k for k in dependents if store.is_fresh(k))
-        art = store.write(kind, value, producer, state.step)
+        before = self._fresh_dependents(state, kind)
+        art = state.store.write(kind, value, producer, state.step)
         self._emit(ArtifactWritten(state.step, kind=kind, version=art.version, producer=producer, deps=dict(art.deps), world=art.world, summary=summarize(value), value=value))
-        if before:
-            stale = store.stale_after(kind, before)
-            if stale:
-                self._emit(Invalidated(state.step, cause=kind, stale=list(stale)))
+        self._announce_stale(state, kind, before)
         return art
 
     def discard(self, state: EpisodeState, kind: str, producer: str) -> None:
         """Remove an artifact and announce it (and whatever went stale)."""
-        store = state.store
-        before = frozenset(k for k in store.dag.dependents.get(kind, ()) if store.is_fresh(k))
-        store.discard(kind)
+        before = self._fresh_dependents(state, kind)
+        state.store.discard(kind)
         self._emit(ArtifactDiscarded(state.step, kind=kind, producer=producer))
-        stale = store.stale_after(kind, before)
+        self._announce_stale(state, kind, before)
+
+    def _fresh_dependents(self, state: EpisodeState, kind: str) -> frozenset[str]:
+        store = state.store
+        return frozenset(k for k in store.dag.dependents.get(kind, ()) if store.is_fresh(k))
+
+    def _announce_stale(self, state: EpisodeState, kind: str, before: frozenset[str]) -> None:
+        stale = state.store.stale_after(kind, before) if before else ()
         if stale:
             self._emit(Invalidated(state.step, cause=kind, stale=list(stale)))
 
