@@ -38,6 +38,7 @@ class ContextBuilder:
         self.compiled = compiled
         self.history_budget = compiled.spec.context.history
         self.error_budget = compiled.spec.context.errors
+        self._pending: list[Event] = []
         self.reset(instruction)
 
     def reset(self, instruction: str = "") -> None:
@@ -54,10 +55,17 @@ class ContextBuilder:
     # ------------------------------------------------------------ events
 
     def on_event(self, ev: Event) -> None:
-        """Fold one event into the context."""
-        handler = _HANDLERS.get(type(ev))
-        if handler is not None:
-            handler(self, ev)
+        """Queue one event; queued events are folded in when the context is next built (the rule
+        scheduler never asks, so the loop's per-step path does no context work for it)."""
+        if type(ev) is EpisodeStart:
+            self._pending.clear()
+        if type(ev) in _HANDLERS:
+            self._pending.append(ev)
+
+    def _fold(self) -> None:
+        for ev in self._pending:
+            _HANDLERS[type(ev)](self, ev)
+        self._pending.clear()
 
     def _start(self, ev: EpisodeStart) -> None:
         self.reset(ev.instruction)
@@ -106,6 +114,7 @@ class ContextBuilder:
     def build(self, step: int, admissible: list[str] | None = None) -> dict[str, Any]:
         """Ψ at loop step ``step`` as a dict: instruction, phase, plan with statuses, subgoal, artifacts,
         errors, history, budgets (and the admissible set, when given)."""
+        self._fold()
         plan = self.store.value(PLAN) or {}
         active = self.store.value(SUBGOAL)
         active_index = active.get("index") if isinstance(active, dict) else None

@@ -17,6 +17,13 @@ def _pyplot() -> Any:
     return plt
 
 
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
 def write_plots(report: dict[str, Any], out_dir: Path) -> list[Path]:
     """Write the three plots into ``out_dir``; return their paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -33,10 +40,7 @@ def _by_ablation(report: dict[str, Any], path: Path) -> Path:
     ax.set_ylim(0, 105)
     ax.set_ylabel("macro success (%)")
     ax.set_title(f"Success by ablation ({len(report['tasks'])} tasks)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _by_task(report: dict[str, Any], path: Path) -> Path:
@@ -53,10 +57,7 @@ def _by_task(report: dict[str, Any], path: Path) -> Path:
     ax.set_ylabel("success (%)")
     ax.legend(fontsize=8, ncols=min(4, len(abl)))
     ax.set_title("Success by task")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _time(report: dict[str, Any], path: Path) -> Path:
@@ -71,7 +72,4 @@ def _time(report: dict[str, Any], path: Path) -> Path:
     ax.set_ylabel("seconds per episode")
     ax.set_title("Where the time goes")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
