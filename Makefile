@@ -9,6 +9,7 @@ $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q torch==2.13.0        # the CPU wheel; a looser pin pulls a multi-GB CUDA build
 	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q --no-deps openpi-client==0.1.2   # the upstream peer of our policy server (it pins numpy<2; works on 2)
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -124,7 +124,20 @@ def report_app(cfg: DictConfig) -> None:
     write_report(v.app.report, wide_console())
 
 
-VERBS = {"check": check_app, "graph": graph_app, "run": run_app, "report": report_app}
+VERBS: dict[str, Any] = {"check": check_app, "graph": graph_app, "run": run_app, "report": report_app}
+#: Verbs of other packages (``esk train``, ``esk serve``…) arrive as ``module:function`` entry points of this
+#: group, so the engine names no upper layer; the function is a Hydra app built with :data:`CONFIG`.
+VERB_GROUP = "embodiedskills.commands"
+
+
+def verbs() -> dict[str, Any]:
+    """Built-in verbs, then those of installed packages (loaded only when called)."""
+    from importlib.metadata import entry_points
+
+    out: dict[str, Any] = dict(VERBS)
+    for ep in entry_points(group=VERB_GROUP):
+        out.setdefault(ep.name, ep)
+    return out
 
 
 #: Hydra's flags that take a value (``--config-dir DIR``); ``--info`` takes one only from its choices.
@@ -158,9 +171,10 @@ def main(argv: list[str] | None = None) -> None:
         sys.stdout.write(USAGE)
         sys.exit(0 if args else EXIT_CONFIG)
     verb, rest = args[0], args[1:]
-    if verb not in VERBS:
-        hint = did_you_mean(verb, VERBS)
-        die(EXIT_CONFIG, f"esk: unknown verb '{verb}'{'; ' + hint if hint else ''}; verbs: {', '.join(VERBS)}")
+    table = verbs()
+    if verb not in table:
+        hint = did_you_mean(verb, table)
+        die(EXIT_CONFIG, f"esk: unknown verb '{verb}'{'; ' + hint if hint else ''}; verbs: {', '.join(table)}")
     install()
     try:
         load_all()
@@ -171,5 +185,6 @@ def main(argv: list[str] | None = None) -> None:
         overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
     quiet = _QUIET if verb in ("check", "graph", "report") else []
     sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]
-    VERBS[verb]()
+    app = table[verb]
+    (app if verb in VERBS else app.load())()
 
