@@ -19,14 +19,14 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from engine.compiler import compile_loop  # noqa: E402
-from engine.config import compose, validate_config, validate_model  # noqa: E402
-from engine.loop import AgentLoop  # noqa: E402
-from engine.plugins import load_builtins  # noqa: E402
-from engine.schedulers import RuleScheduler  # noqa: E402
-from engine.spec import LoopSpec  # noqa: E402
-from engine.testing import ToyEnv  # noqa: E402
-from engine.trace import TraceWriter  # noqa: E402
+from engine.compile.compiler import compile_loop  # noqa: E402
+from engine.app.config import compose, validate_config, validate_model  # noqa: E402
+from engine.runtime.loop import AgentLoop  # noqa: E402
+from engine.plugins import load_all  # noqa: E402
+from policies.schedulers import RuleScheduler  # noqa: E402
+from engine.spec.loop import LoopSpec  # noqa: E402
+from engine.testing.doubles import ToyEnv  # noqa: E402
+from engine.record.trace import TraceWriter  # noqa: E402
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
@@ -82,7 +82,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=200)
     args = parser.parse_args()
-    load_builtins()
+    load_all()
 
     default = compose([])
     spec = validate_model(LoopSpec, default["loop"], "loop")

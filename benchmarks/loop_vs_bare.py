@@ -28,10 +28,10 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.config import compose, validate_config  # noqa: E402
-from engine.plugins import load_builtins  # noqa: E402
-from engine.runner import build_loop  # noqa: E402
-from engine.trace import TraceWriter  # noqa: E402
+from engine.app.config import compose, validate_config  # noqa: E402
+from engine.plugins import load_all  # noqa: E402
+from engine.app.runner import build_loop  # noqa: E402
+from engine.record.trace import TraceWriter  # noqa: E402
 
 
 
@@ -82,7 +82,7 @@ def main() -> None:
     parser.add_argument("--vision", action="store_true")
     parser.add_argument("--trace", choices=["full", "summary", "off"], default="full", help="full: values too (the default of esk run); summary: run.trace.values=false")
     args = parser.parse_args()
-    load_builtins()
+    load_all()
     print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} episodes; resets excluded) ==")
     print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'engine/bare':>12s} {'success':>8s}")
     with tempfile.TemporaryDirectory() as tmp:

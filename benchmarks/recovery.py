@@ -18,9 +18,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.config import compose, validate_config  # noqa: E402
-from engine.plugins import load_builtins  # noqa: E402
-from engine.runner import build_loop  # noqa: E402
+from engine.app.config import compose, validate_config  # noqa: E402
+from engine.plugins import load_all  # noqa: E402
+from engine.app.runner import build_loop  # noqa: E402
 
 DROP = "faults=[{kind: drop_held, on_verb: carry}]"
 OFF = "loop.skills.recover.params.strategies.object_dropped=abort"
@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="+", default=TASKS)
     parser.add_argument("--seeds", type=int, default=20)
     args = parser.parse_args()
-    load_builtins()
+    load_all()
     print(f"== drop the held object during carry; seeds 0..{args.seeds - 1} ==")
     print(f"{'task':18s} {'recovery on':>12s} {'recovery off':>13s} {'drops':>6s}")
     on_all, off_all = [], []

@@ -25,10 +25,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.config import compose, validate_config  # noqa: E402
-from engine.events import ArtifactWritten, Event  # noqa: E402
-from engine.plugins import load_builtins  # noqa: E402
-from engine.runner import build_loop  # noqa: E402
+from engine.app.config import compose, validate_config  # noqa: E402
+from engine.runtime.events import ArtifactWritten, Event  # noqa: E402
+from engine.plugins import load_all  # noqa: E402
+from engine.app.runner import build_loop  # noqa: E402
 from envs.tasks import task_names  # noqa: E402
 
 
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=int, default=16)
     parser.add_argument("--vision", action="store_true", help="observations include 84x84 front_close images")
     args = parser.parse_args(argv)
-    load_builtins()
+    load_all()
     print(f"== scripted expert, full loop, seeds 0..{args.seeds - 1}, H={args.horizon}, {'vision' if args.vision else 'features'} ==")
     for name in args.tasks or task_names():
         row = bench_task(name, args.seeds, args.vision, args.horizon)

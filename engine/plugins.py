@@ -1,8 +1,9 @@
-"""Which modules register things: the built-in packages, listed explicitly, and user plugins.
+"""Which modules register things: ``embodiedskills.plugins`` entry points, and modules the user names.
 
-User plugins are Python modules the *user* names — through the ``embodiedskills.plugins`` entry-point
-group of an installed package, or the ``ESK_PLUGINS`` environment variable (comma-separated module
-names) — never through YAML, which only names registered things.
+The built-in skills, phases, schedulers and components are entry points of this very package (see
+``pyproject.toml``), so the core names no upper layer. User plugins are Python modules the *user* names —
+through the same entry-point group of an installed package, or the ``ESK_PLUGINS`` environment variable
+(comma-separated module names) — never through YAML, which only names registered things.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
 
 #: Modules whose import registers the built-in skills, predicates, effects, schedulers and components.
-BUILTIN_MODULES = ("phases", "skills", "engine.schedulers", "engine.testing", "policies.components", "envs.registration")
+BUILTIN_MODULES = ("phases", "skills", "policies.schedulers", "engine.testing.doubles", "policies.components", "envs.registration")
 ENTRY_POINT_GROUP = "embodiedskills.plugins"
 ENV_VAR = "ESK_PLUGINS"
 
@@ -35,21 +36,14 @@ def _import(name: str, origin: str) -> None:
     _loaded.add(name)
 
 
-def load_builtins() -> None:
-    """Import the built-in registering modules (idempotent)."""
-    for name in BUILTIN_MODULES:
-        _import(name, "built-in")
-
-
-def load_plugins() -> None:
-    """Import user plugin modules from entry points and ``ESK_PLUGINS`` (idempotent)."""
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
+def load_all() -> None:
+    """Import every plugin module: entry points (built-ins first), then ``ESK_PLUGINS`` (idempotent)."""
+    eps = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: (not ep.value.startswith(_OWN), ep.name))
+    for ep in eps:
         _import(ep.value.split(":")[0], f"entry point {ep.name}")
     for name in filter(None, (n.strip() for n in os.environ.get(ENV_VAR, "").split(","))):
         _import(name, ENV_VAR)
 
 
-def load_all() -> None:
-    """Built-ins, then user plugins."""
-    load_builtins()
-    load_plugins()
+#: This package's own top-level modules, loaded before third-party plugins.
+_OWN = ("phases", "skills", "policies", "envs", "engine")

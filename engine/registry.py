@@ -30,8 +30,25 @@ class Entry(Generic[F]):
     meta: dict[str, Any] = field(default_factory=dict)
 
 
+_plugins_loaded = False
+
+
+def _ensure_plugins() -> None:
+    """Load the registered plugins (built-ins included) before the first lookup."""
+    global _plugins_loaded
+    if not _plugins_loaded:
+        _plugins_loaded = True
+        from engine.plugins import load_all
+
+        load_all()
+
+
 class Registry(Generic[F]):
-    """A named table of callables, filled by a decorator and read by the compiler."""
+    """A named table of callables, filled by a decorator and read by the compiler.
+
+    Lookups load the ``embodiedskills.plugins`` entry points first, so the public API works without an
+    explicit ``load_all()``.
+    """
 
     def __init__(self, kind: str) -> None:
         self.kind = kind
@@ -50,6 +67,7 @@ class Registry(Generic[F]):
 
     def entry(self, name: str, path: str = "") -> Entry[F]:
         """Look ``name`` up; raise a :class:`~engine.errors.RegistryError` naming ``path`` if unknown."""
+        _ensure_plugins()
         try:
             return self._entries[name]
         except KeyError:
@@ -64,12 +82,15 @@ class Registry(Generic[F]):
         self._entries.pop(name, None)
 
     def __contains__(self, name: object) -> bool:
+        _ensure_plugins()
         return name in self._entries
 
     def __iter__(self) -> Iterator[str]:
+        _ensure_plugins()
         return iter(sorted(self._entries))
 
     def __len__(self) -> int:
+        _ensure_plugins()
         return len(self._entries)
 
 

@@ -1,4 +1,4 @@
-"""The dm_control env adapter: :class:`ManipulationEnv` implements ``engine.components.EnvAdapter``.
+"""The dm_control env adapter: :class:`ManipulationEnv` implements ``engine.runtime.components.EnvAdapter``.
 
 One composer environment per adapter, compiled once and reused across resets
 (``recompile_mjcf_every_episode=False``); physics is always read through the composer environment, so no
@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 from dm_control import composer  # noqa: E402
 from dm_control.rl import control  # noqa: E402
 
-from engine.components import ActionSpec  # noqa: E402
+from engine.runtime.components import ActionSpec  # noqa: E402
 from engine.errors import InfraFailure  # noqa: E402
 from envs import predicates  # noqa: E402
 from envs.builtin import build_builtin  # noqa: E402

@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from engine.components import Subgoal
+from engine.runtime.components import Subgoal
 from engine.errors import ConfigError, did_you_mean
 from envs import predicates
 

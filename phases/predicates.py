@@ -6,7 +6,7 @@ They read the episode state only; none has side effects.
 from __future__ import annotations
 
 from engine.registry import PREDICATES
-from engine.state import EpisodeState
+from engine.runtime.state import EpisodeState
 
 
 @PREDICATES.register("exists")

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.components import ActRequest, Subgoal
+from engine.runtime.components import ActRequest, Subgoal
 from policies import geometry as geo
 from policies.behaviours import BEHAVIOURS, CLOSE, GRIP, SQUEEZE, Motion, nudge_away
 from policies.grasping import GAP_PER_CLOSURE, MIN_CLEARANCE, OPEN_GAP
@@ -33,7 +33,7 @@ NUDGE_TURNS = (0.0, np.pi, np.pi / 2, -np.pi / 2)
 
 
 class ScriptedExpert:
-    """``engine.components.Actor`` that solves the manipulation suite from privileged state.
+    """``engine.runtime.components.Actor`` that solves the manipulation suite from privileged state.
 
     ``env`` is the :class:`envs.dm_env.ManipulationEnv` whose compiled model the expert plans on;
     ``horizon_default`` is used when a request asks for a non-positive horizon.

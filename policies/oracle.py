@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.components import Verdict, VerifyRequest
+from engine.runtime.components import Verdict, VerifyRequest
 from policies import checks
 from policies import geometry as geo
 
@@ -20,7 +20,7 @@ FAILURES = checks.FAILURES
 
 
 class OracleVerifier:
-    """``engine.components.Verifier`` reading privileged state.
+    """``engine.runtime.components.Verifier`` reading privileged state.
 
     ``env`` supplies the world when a request carries none and the task's expert heights; a subgoal gets
     ``max_chunks`` chunks before the verdict becomes ``recover`` / ``no_progress``.

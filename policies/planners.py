@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from engine.components import Subgoal
+from engine.runtime.components import Subgoal
 
 
 class TemplatePlanner:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from engine.components import ActiveSubgoal, ActRequest, Observation
+from engine.runtime.components import ActiveSubgoal, ActRequest, Observation
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext
+from engine.runtime.skill_context import SkillContext
 
 
 @SKILLS.register("execute_chunk")

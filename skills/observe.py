@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from engine.components import Observation, Subgoal
+from engine.runtime.components import Observation, Subgoal
 from engine.errors import SkillFailure
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext
+from engine.runtime.skill_context import SkillContext
 
 
 @SKILLS.register("capture_observation")

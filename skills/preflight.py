@@ -6,10 +6,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from engine.components import ActiveSubgoal, Observation
+from engine.runtime.components import ActiveSubgoal, Observation
 from engine.errors import InfraFailure, SkillFailure
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext
+from engine.runtime.skill_context import SkillContext
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from engine.components import ActiveSubgoal, Plan
+from engine.runtime.components import ActiveSubgoal, Plan
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext, SkillResult
+from engine.runtime.skill_context import SkillContext, SkillResult
 
 #: Strategies, each taken through the loop route of the same name.
 STRATEGIES = ("retry", "regrasp", "replan", "reobserve", "skip", "abort")

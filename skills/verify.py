@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from engine.components import ActiveSubgoal, Observation, VerifyRequest
+from engine.runtime.components import ActiveSubgoal, Observation, VerifyRequest
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext, SkillResult
+from engine.runtime.skill_context import SkillContext, SkillResult
 
 
 @dataclass(frozen=True)

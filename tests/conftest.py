@@ -10,23 +10,23 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.plugins import load_builtins  # noqa: E402
+from engine.plugins import load_all  # noqa: E402
 
-load_builtins()
+load_all()
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
 
 def compose(overrides: list[str] | None = None) -> dict[str, Any]:
     """The resolved config dict for ``overrides``, composed exactly as ``esk`` composes it."""
-    from engine.config import compose as compose_config
+    from engine.app.config import compose as compose_config
 
     return compose_config(overrides)
 
 
 def validated(overrides: list[str] | None = None) -> Any:
     """Compose and validate."""
-    from engine.config import validate_config
+    from engine.app.config import validate_config
 
     return validate_config(compose(overrides))
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from engine.registry import SKILLS
-from engine.trace import read_trace
+from engine.record.trace import read_trace
 from tests.engine.test_cli import esk
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext
+from engine.runtime.skill_context import SkillContext
 
 
 @SKILLS.register("settle_check")

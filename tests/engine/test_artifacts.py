@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from engine.artifacts import ArtifactDag, ArtifactStore
-from engine.components import Observation
+from engine.runtime.artifacts import ArtifactDag, ArtifactStore
+from engine.runtime.components import Observation
 
 
 def store() -> ArtifactStore:

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from hydra.core.global_hydra import GlobalHydra
 
-from engine.cli import main
-from engine.trace import read_trace
+from engine.app.cli import main
+from engine.record.trace import read_trace
 
 ROOT = Path(__file__).resolve().parents[2]
 ESK = str(Path(sys.executable).parent / "esk")
@@ -82,7 +82,7 @@ def test_engine_imports_no_heavy_dependency() -> None:
         for node in ast.walk(ast.parse(path.read_text())):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             assert not any(n.split(".")[0] in heavy for n in names), f"{path} imports {names}"
-    probe = "import sys; from engine.cli import main\ntry: main(['check'])\nexcept SystemExit: pass\nprint([m for m in ('torch','dm_control','mujoco') if m in sys.modules])"
+    probe = "import sys; from engine.app.cli import main\ntry: main(['check'])\nexcept SystemExit: pass\nprint([m for m in ('torch','dm_control','mujoco') if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]", "esk check imported a heavy dependency"
 

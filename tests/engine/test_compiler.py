@@ -10,10 +10,10 @@ from typing import Any
 
 import pytest
 
-from engine.compiler import compile_loop
-from engine.config import validate_model
+from engine.compile.compiler import compile_loop
+from engine.app.config import validate_model
 from engine.errors import ConfigError
-from engine.spec import LoopSpec
+from engine.spec.loop import LoopSpec
 from tests.conftest import compose
 
 SNAPSHOT = Path(__file__).parent.parent / "snapshots" / "default_loop.json"

@@ -6,11 +6,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from engine.context import replay, to_prompt
-from engine.loop import AgentLoop
-from engine.schedulers import RuleScheduler
-from engine.testing import ToyEnv, ToyExpert, ToyOracle
-from engine.trace import TraceWriter, read_trace
+from engine.runtime.context import replay, to_prompt
+from engine.runtime.loop import AgentLoop
+from policies.schedulers import RuleScheduler
+from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
+from engine.record.trace import TraceWriter, read_trace
 from policies.planners import TemplatePlanner
 from tests.conftest import TOY, validated
 

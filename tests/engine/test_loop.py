@@ -7,14 +7,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from engine.decisions import AdvanceStage, FinishRun, RunSkill
-from engine.events import DecisionBlocked, FailureRecorded, FaultInjected, SkillRan
-from engine.faults import FaultInjector, FaultSpec
-from engine.loop import AgentLoop
-from engine.runner import build_loop
-from engine.schedulers import ReplayScheduler, RuleScheduler
-from engine.testing import QueueVerifier, ToyEnv, ToyExpert, ToyOracle, validate_toy_task
-from engine.trace import TraceWriter, read_trace
+from engine.runtime.decisions import AdvanceStage, FinishRun, RunSkill
+from engine.runtime.events import DecisionBlocked, FailureRecorded, FaultInjected, SkillRan
+from engine.runtime.faults import FaultInjector, FaultSpec
+from engine.runtime.loop import AgentLoop
+from engine.app.runner import build_loop
+from policies.schedulers import ReplayScheduler, RuleScheduler
+from engine.testing.doubles import QueueVerifier, ToyEnv, ToyExpert, ToyOracle, validate_toy_task
+from engine.record.trace import TraceWriter, read_trace
 from tests.conftest import TOY, compose, validated
 
 
@@ -102,7 +102,7 @@ def test_stale_observation_never_authorizes_an_action() -> None:
     assert len(rec.of(FaultInjected)) == 3
     assert result.success
     # every chunk was computed from an observation captured at the env step it started from
-    from engine.events import ArtifactWritten, ChunkExecuted
+    from engine.runtime.events import ArtifactWritten, ChunkExecuted
 
     last_obs_step = None
     for ev in rec.events:

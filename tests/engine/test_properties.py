@@ -1,6 +1,6 @@
 """Property tests: whatever a scheduler proposes, no skill runs and no action executes unless every guard
 held, and no stale artifact ever authorizes an action. Checked by an auditor that re-derives the contract
-independently of ``engine.guards`` at the moment a skill starts and at every ``env.step``."""
+independently of ``engine.runtime.guards`` at the moment a skill starts and at every ``env.step``."""
 
 from __future__ import annotations
 
@@ -13,14 +13,14 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from engine.artifacts import ArtifactStore, stamp_of
-from engine.compiled import CompiledLoop
-from engine.events import DecisionMade, SkillRan
-from engine.faults import FaultInjector, FaultKind, FaultSpec
-from engine.loop import AgentLoop
-from engine.schedulers import RandomParams, RandomScheduler
-from engine.testing import ToyEnv, ToyExpert, ToyOracle
-from engine.trace import TraceWriter, read_trace
+from engine.runtime.artifacts import ArtifactStore, stamp_of
+from engine.compile.compiled import CompiledLoop
+from engine.runtime.events import DecisionMade, SkillRan
+from engine.runtime.faults import FaultInjector, FaultKind, FaultSpec
+from engine.runtime.loop import AgentLoop
+from policies.schedulers import RandomParams, RandomScheduler
+from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
+from engine.record.trace import TraceWriter, read_trace
 from policies.planners import TemplatePlanner
 from tests.conftest import TOY, validated
 
@@ -28,7 +28,7 @@ V = validated(TOY + ["loop.budgets.steps=160"])
 
 
 def fresh(store: ArtifactStore, kind: str) -> bool:
-    """Freshness re-derived from provenance (not engine.artifacts.is_fresh)."""
+    """Freshness re-derived from provenance (not engine.runtime.artifacts.is_fresh)."""
     art = store.get(kind)
     if art is None:
         return False

@@ -29,12 +29,12 @@ def world_env() -> Iterator[Callable[[str], Any]]:
 def drive(env: Any, seed: int, *, horizon: int = 16, faults: tuple[dict[str, Any], ...] = (), max_recoveries: int = 3) -> dict[str, Any]:
     """One episode of the real AgentLoop (default loop, rule scheduler, scripted expert, oracle) on ``env``.
 
-    ``faults`` are fault specs (``engine.faults.FaultSpec`` fields). Returns success, the verdicts seen as
+    ``faults`` are fault specs (``engine.runtime.faults.FaultSpec`` fields). Returns success, the verdicts seen as
     ``(subgoal text, route, failure)``, the faults that fired, recoveries, env steps and the EpisodeResult.
     """
-    from engine.faults import FaultInjector, FaultSpec
-    from engine.loop import AgentLoop
-    from engine.schedulers import RuleScheduler
+    from engine.runtime.faults import FaultInjector, FaultSpec
+    from engine.runtime.loop import AgentLoop
+    from policies.schedulers import RuleScheduler
     from policies.components import make_expert, make_oracle
     from policies.planners import TemplatePlanner
     from tests.conftest import validated

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.components import EnvAdapter
+from engine.runtime.components import EnvAdapter
 from engine.errors import InfraFailure
 from envs.task_spec import task_entities
 from envs.tasks import load_task, task_names

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.components import ActRequest, Subgoal, Verdict, Verifier, VerifyRequest
+from engine.runtime.components import ActRequest, Subgoal, Verdict, Verifier, VerifyRequest
 from policies.expert import ScriptedExpert
 from policies.oracle import FAILURES, OracleVerifier
 

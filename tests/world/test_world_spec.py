@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from engine.components import Subgoal
+from engine.runtime.components import Subgoal
 from engine.errors import ConfigError
 from envs import predicates
 from envs.task_spec import task_entities, validate_task

@@ -14,14 +14,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from engine.artifacts import Artifact
-from engine.compiled import CompiledSkill
-from engine.components import ActionSpec, Observation
+from engine.runtime.artifacts import Artifact
+from engine.compile.compiled import CompiledSkill
+from engine.runtime.components import ActionSpec, Observation
 from engine.errors import EskError
-from engine.state import EpisodeState, Failure
+from engine.runtime.state import EpisodeState, Failure
 
 if TYPE_CHECKING:
-    from engine.loop import AgentLoop
+    from engine.runtime.loop import AgentLoop
 
 
 class ContractViolation(EskError):

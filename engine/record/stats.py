@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from engine.events import (
+from engine.runtime.events import (
     ArtifactWritten,
     ChunkExecuted,
     DecisionBlocked,

@@ -14,9 +14,9 @@ from collections import Counter, deque
 from collections.abc import Iterator
 from typing import Any
 
-from engine.artifacts import Artifact, ArtifactStore
-from engine.compiled import CompiledLoop
-from engine.events import (
+from engine.runtime.artifacts import Artifact, ArtifactStore
+from engine.compile.compiled import CompiledLoop
+from engine.runtime.events import (
     ArtifactDiscarded,
     ArtifactWritten,
     ChunkExecuted,
@@ -28,7 +28,7 @@ from engine.events import (
     PhaseChanged,
     SkillRan,
 )
-from engine.state import CHUNKS_PER_SUBGOAL, PLAN, SUBGOAL
+from engine.runtime.state import CHUNKS_PER_SUBGOAL, PLAN, SUBGOAL
 
 
 class ContextBuilder:

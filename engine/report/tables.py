@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rich.table import Table
 
-from engine.compiled import CompiledLoop
+from engine.compile.compiled import CompiledLoop
 
 
 def _reads(skill) -> str:  # type: ignore[no-untyped-def]

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from engine.config import Validated
-from engine.faults import FaultInjector
-from engine.loop import AgentLoop, EpisodeResult
+from engine.app.config import Validated
+from engine.runtime.faults import FaultInjector
+from engine.runtime.loop import AgentLoop, EpisodeResult
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
-from engine.trace import TraceWriter
+from engine.record.trace import TraceWriter
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 from pydantic import Field, PositiveInt
 
-from engine.components import Observation
-from engine.spec import Strict
-from engine.state import SUBGOAL, EpisodeState
+from engine.runtime.components import Observation
+from engine.spec.loop import Strict
+from engine.runtime.state import SUBGOAL, EpisodeState
 
 
 class FaultKind(str, Enum):

@@ -14,12 +14,12 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 
-from engine.compiled import CompiledLoop
-from engine.compiler import compile_loop
+from engine.compile.compiled import CompiledLoop
+from engine.compile.compiler import compile_loop
 from engine.errors import ConfigError, did_you_mean
-from engine.faults import FaultSpec
+from engine.runtime.faults import FaultSpec
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
-from engine.spec import LoopSpec, Strict
+from engine.spec.loop import LoopSpec, Strict
 
 M = TypeVar("M", bound=BaseModel)
 

@@ -18,9 +18,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
-from engine.config import Validated, validate_config
+from engine.app.config import Validated, validate_config
 from engine.errors import EskError, did_you_mean
-from engine.hydra_errors import EXIT_CONFIG, die, install
+from engine.app.hydra_errors import EXIT_CONFIG, die, install
 from engine.plugins import load_all
 
 CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}
@@ -50,7 +50,7 @@ def resolve(cfg: DictConfig) -> tuple[Validated, dict[str, Any]]:
 @hydra.main(**CONFIG)
 def check_app(cfg: DictConfig) -> None:
     """``esk check``."""
-    from engine.tables import contract_tables
+    from engine.report.tables import contract_tables
 
     t0 = time.perf_counter()
     v, _ = resolve(cfg)
@@ -69,7 +69,7 @@ def check_app(cfg: DictConfig) -> None:
 @hydra.main(**CONFIG)
 def graph_app(cfg: DictConfig) -> None:
     """``esk graph``."""
-    from engine import graph as g
+    from engine.report import graph as g
 
     v, _ = resolve(cfg)
     spec = v.app.graph
@@ -91,8 +91,8 @@ def graph_app(cfg: DictConfig) -> None:
 @hydra.main(**CONFIG)
 def run_app(cfg: DictConfig) -> float:
     """``esk run``."""
-    from engine.progress import RunProgress, summary_table
-    from engine.runner import run_episodes
+    from engine.app.progress import RunProgress, summary_table
+    from engine.app.runner import run_episodes
 
     v, resolved = resolve(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
@@ -118,7 +118,7 @@ def wide_console() -> Console:
 @hydra.main(**CONFIG)
 def report_app(cfg: DictConfig) -> None:
     """``esk report DIR``."""
-    from engine.report_writer import write_report
+    from engine.report.writer import write_report
 
     v, _ = resolve(cfg)
     write_report(v.app.report, wide_console())

@@ -9,9 +9,9 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from engine.config import ReportSpec
+from engine.app.config import ReportSpec
 from engine.errors import ConfigError
-from engine.report import build_report, to_markdown
+from engine.report.report import build_report, to_markdown
 
 
 def write_report(spec: ReportSpec, console: Console) -> dict[str, Any]:
@@ -26,7 +26,7 @@ def write_report(spec: ReportSpec, console: Console) -> dict[str, Any]:
     (out / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     (out / "report.md").write_text(to_markdown(report), encoding="utf-8")
     if spec.plots:
-        from engine.plots import write_plots
+        from engine.report.plots import write_plots
 
         write_plots(report, out / "plots")
     pages = _pages(Path(spec.dir), out / "episodes", spec.pages)
@@ -36,8 +36,8 @@ def write_report(spec: ReportSpec, console: Console) -> dict[str, Any]:
 
 
 def _pages(root: Path, out: Path, limit: int) -> int:
-    from engine.graph import find_traces
-    from engine.viewer import write_page
+    from engine.report.graph import find_traces
+    from engine.report.viewer import write_page
 
     traces = find_traces(root)[:limit] if limit else []
     links = []

@@ -13,8 +13,8 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from engine.artifacts import ArtifactDag
-from engine.spec import LoopSpec, SkillSpec
+from engine.runtime.artifacts import ArtifactDag
+from engine.spec.loop import LoopSpec, SkillSpec
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from engine.report import TIME_PARTS
+from engine.report.report import TIME_PARTS
 
 
 def _pyplot() -> Any:

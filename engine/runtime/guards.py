@@ -1,6 +1,6 @@
 """Guards (paper §3.4–3.5): ``G_skill``, ``G_advance``, ``G_finish``, ``R_act`` and the admissible set.
 
-Each guard returns ``None`` when it holds and a :class:`~engine.decisions.Blocked` otherwise. The admissible
+Each guard returns ``None`` when it holds and a :class:`~engine.runtime.decisions.Blocked` otherwise. The admissible
 set ``A_t = G_state(K_z, s_t)`` is computed from the compiled contract with the same checks, so what a
 scheduler is offered and what the runtime accepts can never disagree.
 """
@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from engine.artifacts import stamp_of
-from engine.compiled import Check, CompiledLoop, CompiledSkill
-from engine.components import ActionSpec
-from engine.decisions import AdvanceStage, Blocked, BlockCode, Decision, FinishRun, RunSkill
-from engine.state import EpisodeState
+from engine.runtime.artifacts import stamp_of
+from engine.compile.compiled import Check, CompiledLoop, CompiledSkill
+from engine.runtime.components import ActionSpec
+from engine.runtime.decisions import AdvanceStage, Blocked, BlockCode, Decision, FinishRun, RunSkill
+from engine.runtime.state import EpisodeState
 
 #: Tolerance on action bounds (float round-off from actors that clip in float32).
 BOUNDS_EPS = 1e-6

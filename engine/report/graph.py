@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 from typing import Any
 from pathlib import Path
 
-from engine.compiled import CompiledLoop
+from engine.compile.compiled import CompiledLoop
 from engine.errors import EskError
-from engine.events import DecisionBlocked, DecisionMade, PhaseChanged
-from engine.spec import TERMINALS
-from engine.trace import read_trace
+from engine.runtime.events import DecisionBlocked, DecisionMade, PhaseChanged
+from engine.spec.loop import TERMINALS
+from engine.record.trace import read_trace
 
 
 @dataclass

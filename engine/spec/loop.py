@@ -1,7 +1,7 @@
 """The loop spec: pydantic models for what a user declares in ``conf/loop/*.yaml``.
 
 These models check *shape* (types, unknown keys, ranges). Cross-references — a skill reading an artifact
-nobody writes, a route to an unknown phase — are the compiler's job (``engine.compiler``), which knows
+nobody writes, a route to an unknown phase — are the compiler's job (``engine.compile.compiler``), which knows
 the registries.
 """
 

@@ -6,8 +6,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
-from engine.artifacts import ArtifactStore
-from engine.compiled import CompiledLoop
+from engine.runtime.artifacts import ArtifactStore
+from engine.compile.compiled import CompiledLoop
 
 #: The artifact kind holding the active subgoal; chunk budgets count per version of it.
 SUBGOAL = "subgoal"

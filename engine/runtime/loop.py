@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from engine.compiled import CompiledLoop, CompiledSkill
-from engine.components import EnvAdapter
-from engine.context import ContextBuilder, to_prompt
-from engine.decisions import AdvanceStage, Blocked, Decision, FinishRun, RunSkill
+from engine.compile.compiled import CompiledLoop, CompiledSkill
+from engine.runtime.components import EnvAdapter
+from engine.runtime.context import ContextBuilder, to_prompt
+from engine.runtime.decisions import AdvanceStage, Blocked, Decision, FinishRun, RunSkill
 from engine.errors import ChunkRejected, EskError, InfraFailure, SkillFailure
-from engine.events import (
+from engine.runtime.events import (
     ArtifactDiscarded,
     ArtifactWritten,
     ChunkExecuted,
@@ -38,13 +38,13 @@ from engine.events import (
     PhaseChanged,
     SkillRan,
 )
-from engine.guards import ActionChunk, admissible, g_advance, g_finish, guard, r_act
-from engine.machine import PhaseMachine
-from engine.skill_context import ContractViolation, EffectContext, EnvView, ExecutionReport, SkillContext
-from engine.spec import FINISH, TERMINALS
-from engine.state import CHUNKS_PER_SUBGOAL, FAILURE, PLAN, SUBGOAL, EpisodeState, Failure
-from engine.stats import EpisodeStats
-from engine.values import summarize
+from engine.runtime.guards import ActionChunk, admissible, g_advance, g_finish, guard, r_act
+from engine.compile.machine import PhaseMachine
+from engine.runtime.skill_context import ContractViolation, EffectContext, EnvView, ExecutionReport, SkillContext
+from engine.spec.loop import FINISH, TERMINALS
+from engine.runtime.state import CHUNKS_PER_SUBGOAL, FAILURE, PLAN, SUBGOAL, EpisodeState, Failure
+from engine.record.stats import EpisodeStats
+from engine.record.values import summarize
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())

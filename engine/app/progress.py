@@ -8,7 +8,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from engine.events import ArtifactWritten, ChunkExecuted, EpisodeStart, Event, PhaseChanged
+from engine.runtime.events import ArtifactWritten, ChunkExecuted, EpisodeStart, Event, PhaseChanged
 
 
 class RunProgress:

@@ -1,4 +1,4 @@
-"""Compile a validated :class:`~engine.spec.LoopSpec` into a frozen :class:`~engine.compiled.CompiledLoop`.
+"""Compile a validated :class:`~engine.spec.loop.LoopSpec` into a frozen :class:`~engine.compile.compiled.CompiledLoop`.
 
 Every static check raises :class:`~engine.errors.ConfigError` naming the config key path and what to do:
 unknown names (with "did you mean"), a read no skill produces, exit evidence the phase cannot produce,
@@ -14,12 +14,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from engine.artifacts import ArtifactDag
-from engine.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
+from engine.runtime.artifacts import ArtifactDag
+from engine.compile.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
 from engine.errors import ConfigError, unknown_name
 from engine.registry import EFFECTS, PREDICATES, SKILLS
-from engine.spec import AUTO, FINISH, TERMINALS, LoopSpec, PayloadField, Requirement, SkillSpec
-from engine.state import FAILURE
+from engine.spec.loop import AUTO, FINISH, TERMINALS, LoopSpec, PayloadField, Requirement, SkillSpec
+from engine.runtime.state import FAILURE
 
 _PY_TYPES = {"int": int, "float": float, "str": str, "bool": bool}
 

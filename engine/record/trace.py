@@ -17,8 +17,8 @@ from typing import IO, Any
 import numpy as np
 
 from engine.errors import EskError
-from engine.events import SCHEMA_VERSION, ArtifactWritten, EpisodeStart, Event, event_from_dict
-from engine.values import decode, encode
+from engine.runtime.events import SCHEMA_VERSION, ArtifactWritten, EpisodeStart, Event, event_from_dict
+from engine.record.values import decode, encode
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -121,7 +121,7 @@ class Trace:
     @property
     def end(self) -> Any:
         """The episode's end event, or None if the episode did not finish (crash, kill)."""
-        from engine.events import EpisodeEnd
+        from engine.runtime.events import EpisodeEnd
 
         ends = self.of_type(EpisodeEnd)
         return ends[-1] if ends else None

@@ -14,8 +14,8 @@ from typing import Any, Protocol
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from engine.compiled import CompiledLoop
-from engine.decisions import AdvanceStage, Decision, FinishRun, RunSkill, decision_from_dict
+from engine.compile.compiled import CompiledLoop
+from engine.runtime.decisions import AdvanceStage, Decision, FinishRun, RunSkill, decision_from_dict
 from engine.registry import SCHEDULERS
 
 
@@ -26,7 +26,7 @@ class Scheduler(Protocol):
         """Start a new episode."""
 
     def propose(self, view: Any) -> Decision:
-        """Choose ``d_t`` given a :class:`~engine.loop.DecisionView`."""
+        """Choose ``d_t`` given a :class:`~engine.runtime.loop.DecisionView`."""
 
 
 class _NoParams(BaseModel):

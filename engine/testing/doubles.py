@@ -1,11 +1,11 @@
 """Deterministic test doubles shipped with the library (no simulator needed).
 
 - :class:`ToyEnv` — a small 2-D pick-and-place world (point gripper, discs, goal regions) implementing
-  :class:`~engine.components.EnvAdapter`, with :class:`ToyExpert` (actor) and :class:`ToyOracle` (verifier).
+  :class:`~engine.runtime.components.EnvAdapter`, with :class:`ToyExpert` (actor) and :class:`ToyOracle` (verifier).
 - :class:`QueueVerifier` — returns a queue of verdicts (py_trees' ``StatusQueue`` idea).
 - skills ``noop`` (writes its declared outputs; acts with zero chunks if physical) and ``scripted``
   (follows ``params.script``: ``ok``, ``fail:CODE``, ``infra:CODE``, ``route:NAME``, ``raise``).
-- :class:`~engine.schedulers.ReplayScheduler` replays decisions.
+- :class:`~policies.schedulers.ReplayScheduler` replays decisions.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from engine.components import ActionSpec, ActRequest, Subgoal, Verdict, VerifyRequest
+from engine.runtime.components import ActionSpec, ActRequest, Subgoal, Verdict, VerifyRequest
 from engine.errors import ConfigError, InfraFailure, SkillFailure, did_you_mean
 from engine.registry import ENVS, SKILLS, VERIFIERS
-from engine.skill_context import SkillContext, SkillResult
+from engine.runtime.skill_context import SkillContext, SkillResult
 
 DT = 0.05  # distance per step at full speed
 GRASP_RADIUS = 0.03
@@ -50,7 +50,7 @@ class ToyTaskSpec(BaseModel):
 
 def validate_toy_task(data: Mapping[str, Any]) -> ToyTaskSpec:
     """Validate a toy task dict; cross-references are checked with did-you-mean hints."""
-    from engine.config import validate_model
+    from engine.app.config import validate_model
 
     spec = validate_model(ToyTaskSpec, dict(data), "task")
     names = set(spec.objects) | set(spec.regions)

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 from transitions import Machine
 
-from engine.compiled import CompiledLoop
+from engine.compile.compiled import CompiledLoop
 from engine.errors import EskError
 
 
