@@ -10,6 +10,7 @@ defaults:
   - planner: template
   - ablation: full
   - override hydra/launcher: local    # sweeps (-m) use every core (joblib); hydra/launcher=basic runs them one by one
+  - override hydra/job_logging: esk   # INFO lines to the run dir's esk.log, only warnings to the console
   - _self_
 
 seed: 0            # episode i uses seed + i
@@ -36,12 +37,13 @@ report:
   plots: true
 
 hydra:
+  output_subdir: null  # esk writes .hydra/ itself, once the config is valid (a rejected run overwrites nothing)
   job:
     name: esk
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [run.episodes, run.progress, run.resume, hydra.launcher.n_jobs]  # so a resumed sweep finds its dirs
+        exclude_keys: [run.episodes, run.progress, run.resume, hydra.launcher.n_jobs, hydra.launcher.batch_size]  # so a resumed sweep finds its dirs
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -17,10 +18,11 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
+from rich.markup import escape
 
 from engine.app.config import Validated, validate_config
-from engine.errors import EskError, did_you_mean
 from engine.app.hydra_errors import EXIT_CONFIG, die, install
+from engine.errors import ConfigError, EskError, did_you_mean
 from engine.plugins import load_all
 
 CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}
@@ -45,6 +47,27 @@ def resolve(cfg: DictConfig) -> tuple[Validated, dict[str, Any]]:
     resolved = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(resolved, dict)  # a primary config is always a mapping
     return validate_config(resolved), resolved
+
+
+def secrets_of(cfg: DictConfig) -> tuple[list[str], list[str]]:
+    """(key paths, values) of the config's ``${oc.env:…}`` values: never copied into outputs."""
+    raw = OmegaConf.to_container(cfg, resolve=False)
+    paths: list[str] = []
+    stack: list[tuple[str, Any]] = [("", raw)]
+    while stack:
+        path, node = stack.pop()
+        if isinstance(node, dict):
+            stack += [(f"{path}.{k}" if path else str(k), v) for k, v in node.items()]
+        elif isinstance(node, list):
+            stack += [(f"{path}[{i}]", v) for i, v in enumerate(node)]
+        elif isinstance(node, str) and "oc.env" in node:
+            paths.append(path)
+    values = [str(OmegaConf.select(cfg, p)) for p in paths]
+    return paths, [v for v in values if len(v) >= MIN_SECRET]
+
+
+#: Shorter ``${oc.env:…}`` values are redacted only at their own key (as substrings they would mangle outputs).
+MIN_SECRET = 6
 
 
 @hydra.main(**CONFIG)
@@ -73,6 +96,8 @@ def graph_app(cfg: DictConfig) -> None:
 
     v, _ = resolve(cfg)
     spec = v.app.graph
+    if spec.overlay and not Path(spec.overlay).is_dir():
+        raise ConfigError("graph.overlay", f"no such run or sweep dir '{spec.overlay}'", value=spec.overlay, hint="give a dir that `esk run` wrote")
     overlay = g.overlay_from_traces(g.find_traces(spec.overlay)) if spec.overlay else None
     fmt = spec.format.value
     if fmt in ("svg", "png"):
@@ -90,23 +115,79 @@ def graph_app(cfg: DictConfig) -> None:
 
 @hydra.main(**CONFIG)
 def run_app(cfg: DictConfig) -> float:
-    """``esk run``."""
+    """``esk run``: validate, claim the run dir (one config, one writer), then write and run."""
     from engine.app.progress import RunProgress, summary_table
-    from engine.app.runner import run_episodes
+    from engine.app.runner import open_run_dir, run_episodes
 
     v, resolved = resolve(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(resolved)), encoding="utf-8")
+    run_dir = open_run_dir(v, resolved, out)  # refuses another config or a second writer: nothing written yet
+    paths, secrets = secrets_of(cfg)
+    _die_with_parent()
+    _write_hydra_files(cfg, out)
+    _write_config(resolved, paths, secrets, out / "config.yaml")
     console = wide_console()
     live = v.app.run.progress if v.app.run.progress is not None else console.is_terminal
     n = v.app.run.episodes
-    console.print(f"esk run: task [bold]{v.app.task.get('name')}[/] ({v.app.env.name}), {n} episode(s) from seed {v.app.seed}, ablation {v.app.ablation.get('name', 'full')} → {out}")
+    task, ablation = escape(str(v.app.task.get("name"))), escape(str(v.app.ablation.get("name", "full")))
+    console.print(f"esk run: task [bold]{task}[/] ({v.app.env.name}), {n} episode(s) from seed {v.app.seed}, ablation {ablation} → {escape(str(out))}")
     with RunProgress(n, console, live) as progress:
-        summary = run_episodes(v, resolved, out, observers=[progress], on_episode=progress.episode_done)
+        summary = run_episodes(v, resolved, out, observers=[progress], on_episode=progress.episode_done, run_dir=run_dir, redact=secrets)
     console.print(summary_table(summary))
-    console.print(f"summary: {out / 'summary.json'}")
+    console.print(f"summary: {out / 'summary.json'}", markup=False)
     return float(summary["success_rate"])
+
+
+def _write_hydra_files(cfg: DictConfig, out: Path) -> None:
+    """What Hydra writes into ``.hydra/`` (its own writing is off: it happens before esk validates)."""
+    from hydra.core.utils import _save_config
+
+    hydra_cfg = HydraConfig.get()
+    subdir = out / ".hydra"
+    _save_config(cfg, "config.yaml", subdir)
+    _save_config(OmegaConf.create({"hydra": hydra_cfg}), "hydra.yaml", subdir)
+    _save_config(hydra_cfg.overrides.task, "overrides.yaml", subdir)
+
+
+def _write_config(resolved: dict[str, Any], paths: list[str], secrets: list[str], path: Path) -> None:
+    """The resolved config, ``${oc.env:…}`` values replaced by ``<redacted>``."""
+    from engine.record.trace import REDACTED
+
+    node = OmegaConf.create(resolved)
+    for key in paths:
+        if OmegaConf.select(node, key) is not None:
+            OmegaConf.update(node, key, REDACTED, force_add=True)
+    text = OmegaConf.to_yaml(node)
+    for secret in secrets:
+        text = text.replace(secret, REDACTED)
+    path.write_text(text, encoding="utf-8")
+
+
+def _die_with_parent() -> None:
+    """In a sweep worker (joblib, submitit), exit when the esk process that launched it is gone.
+
+    Killing only a sweep's main process (what the OOM killer does) would otherwise leave workers writing
+    while a resume starts; the run dir lock refuses such a second writer as well.
+    """
+    import os
+    import threading
+
+    main_pid = os.environ.get(MAIN_PID)
+    if main_pid is None or int(main_pid) == os.getpid() or getattr(_die_with_parent, "started", False):
+        return
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(3)  # the parent died: stop writing now (the lock goes with the process)
+
+    threading.Thread(target=watch, name="esk-parent-watch", daemon=True).start()
+    _die_with_parent.started = True  # type: ignore[attr-defined]
+
+
+#: Environment variable naming the pid of the ``esk`` process a sweep worker belongs to.
+MAIN_PID = "ESK_MAIN_PID"
 
 
 def wide_console() -> Console:
@@ -121,7 +202,28 @@ def report_app(cfg: DictConfig) -> None:
     from engine.report.writer import write_report
 
     v, _ = resolve(cfg)
+    _check_report_dir(v.app.report.dir)
     write_report(v.app.report, wide_console())
+
+
+def _check_report_dir(root: str | None) -> None:
+    """A run or sweep dir with readable summaries, or a ConfigError naming the dir or the file."""
+    import json
+
+    if root is None:
+        raise ConfigError("report.dir", "no run or sweep directory given", hint="usage: esk report DIR")
+    if not Path(root).is_dir():
+        raise ConfigError("report.dir", f"'{root}' is not a directory", value=root, hint="give the run or sweep dir of `esk run` (it holds summary.json files)")
+    found = [p for p in Path(root).rglob("summary.json") if "report" not in p.relative_to(root).parts]
+    if not found:
+        raise ConfigError("report.dir", f"'{root}' holds no summary.json", value=root, hint="give the run or sweep dir of `esk run`")
+    for path in found:
+        try:
+            data = json.loads(path.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as e:
+            raise ConfigError(str(path), f"not a readable summary ({type(e).__name__}: {str(e).splitlines()[0]})", hint="rerun `esk run` into that dir to rewrite it, or remove the file") from None
+        if not isinstance(data, dict) or not isinstance(data.get("episodes"), list) or not all(isinstance(r, dict) for r in data["episodes"]):
+            raise ConfigError(str(path), "not a summary of `esk run` (no list of episode rows)", hint="rerun `esk run` into that dir to rewrite it, or remove the file")
 
 
 VERBS: dict[str, Any] = {"check": check_app, "graph": graph_app, "run": run_app, "report": report_app}
@@ -175,6 +277,7 @@ def main(argv: list[str] | None = None) -> None:
     if verb not in table:
         hint = did_you_mean(verb, table)
         die(EXIT_CONFIG, f"esk: unknown verb '{verb}'{'; ' + hint if hint else ''}; verbs: {', '.join(table)}")
+    os.environ[MAIN_PID] = str(os.getpid())
     install()
     try:
         load_all()

@@ -7,6 +7,8 @@ importing torch or MuJoCo. Every problem is a :class:`~engine.errors.ConfigError
 
 from __future__ import annotations
 
+import difflib
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import Enum
@@ -17,8 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 from engine.compile.compiled import CompiledLoop
 from engine.compile.compiler import compile_loop
 from engine.errors import ConfigError, did_you_mean
-from engine.runtime.faults import FaultSpec
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
+from engine.runtime.faults import FaultSpec
 from engine.spec.loop import LoopSpec, Strict
 
 M = TypeVar("M", bound=BaseModel)
@@ -35,6 +37,10 @@ class ComponentConfig(BaseModel):
         return dict(self.model_extra or {})
 
 
+#: The most episodes one run dir holds (``run.episodes=1e9`` is a typo, not a plan).
+MAX_EPISODES = 1_000_000
+
+
 class TraceSpec(Strict):
     """What traces record."""
 
@@ -46,7 +52,7 @@ class TraceSpec(Strict):
 class RunSpec(Strict):
     """How ``esk run`` runs."""
 
-    episodes: PositiveInt = 1
+    episodes: PositiveInt = Field(1, le=MAX_EPISODES, description=f"at most {MAX_EPISODES:,} per run dir (sweep seeds for more)")
     progress: bool | None = Field(None, description="rich progress display; default: when stdout is a terminal")
     resume: bool = Field(True, description="skip episodes a previous run in the same dir completed")
     trace: TraceSpec = TraceSpec()
@@ -120,6 +126,9 @@ def compose(overrides: list[str] | None = None, config_dir: str | None = None) -
     from hydra import initialize_config_module
     from omegaconf import OmegaConf
 
+    from engine.app import config_guard
+
+    config_guard.install()
     overrides = list(overrides or [])
     if config_dir is not None:
         overrides.append(f"hydra.searchpath=[file://{config_dir}]")
@@ -130,6 +139,10 @@ def compose(overrides: list[str] | None = None, config_dir: str | None = None) -
 
 def validate_config(data: Mapping[str, Any]) -> Validated:
     """Validate a composed config (a plain dict, resolved) end to end."""
+    from engine.app.config_guard import refuse_targets
+
+    refuse_targets(dict(data))
+    _finite(data, "")
     app = validate_model(AppConfig, dict(data), "")
     compiled = compile_loop(app.loop, "loop")
     params: dict[str, BaseModel | None] = {}
@@ -149,6 +162,20 @@ def validate_config(data: Mapping[str, Any]) -> Validated:
     task = _validate_task(app)
     _check_components(app, compiled, params)
     return Validated(app, compiled, task, params)
+
+
+def _finite(node: Any, path: str) -> None:
+    """No NaN or infinity anywhere in the app config (the task's own fields are checked by its validator)."""
+    if isinstance(node, float) and not math.isfinite(node):
+        raise ConfigError(path, f"must be a finite number (got {node})", value=node, hint="write a number")
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            key = f"{path}.{k}" if path else str(k)
+            if key not in ("task", "hydra"):
+                _finite(v, key)
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _finite(v, f"{path}[{i}]")
 
 
 def _validate_task(app: AppConfig) -> Any:
@@ -191,7 +218,7 @@ def validate_model(model: type[M], data: Any, prefix: str) -> M:
 
 def _config_error(model: type[BaseModel], error: ValidationError, data: Any, prefix: str) -> ConfigError:
     first = min(error.errors(), key=lambda err: len(err["loc"]))  # union members add noise deeper down
-    parts, node = _walk(first["loc"], data)
+    parts, _ = _walk(first["loc"], data)
     path = _join(prefix, parts)
     kind = first["type"]
     if kind == "extra_forbidden":
@@ -200,10 +227,24 @@ def _config_error(model: type[BaseModel], error: ValidationError, data: Any, pre
         listing = f"known keys: {', '.join(sorted(allowed))}" if allowed else ""
         return ConfigError(path, "unknown key", value=parts[-1] if parts else None, hint=" ".join(x for x in (hint, listing) if x))
     if kind == "missing":
-        return ConfigError(path, "required key is missing", hint=f"set it in the YAML or add {path}=VALUE to the command line")
+        return _missing(model, parts, data, path)
     value = first.get("input")
     shown = f" (got {value!r})" if not isinstance(value, dict | list) else ""
     return ConfigError(path, f"{first['msg']}{shown}", value=value)
+
+
+def _missing(model: type[BaseModel], parts: list[Any], data: Any, path: str) -> ConfigError:
+    """A required key is missing: point at the sibling key that looks like a typo of it."""
+    name = str(parts[-1]) if parts else ""
+    siblings: Any = data
+    for part in parts[:-1]:
+        siblings = siblings[part] if isinstance(siblings, Mapping | list) else None
+    known = set(_fields_at(model, parts[:-1], data))
+    unknown = [str(k) for k in siblings if str(k) not in known] if isinstance(siblings, Mapping) else []
+    close = difflib.get_close_matches(name, unknown, n=1, cutoff=0.6)
+    if close:
+        return ConfigError(path, f"required key is missing; '{close[0]}' looks like a typo of it", value=close[0], hint=f"rename '{close[0]}' to '{name}'")
+    return ConfigError(path, "required key is missing", hint=f"set it in the YAML or add {path}=VALUE to the command line")
 
 
 def _walk(loc: tuple[Any, ...], data: Any) -> tuple[list[Any], Any]:
@@ -212,10 +253,7 @@ def _walk(loc: tuple[Any, ...], data: Any) -> tuple[list[Any], Any]:
     node = data
     for i, part in enumerate(loc):
         last = i == len(loc) - 1
-        if isinstance(node, Mapping) and part in node:
-            node = node[part]
-            parts.append(part)
-        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+        if isinstance(node, Mapping) and part in node or isinstance(node, list) and isinstance(part, int) and part < len(node):
             node = node[part]
             parts.append(part)
         elif last and isinstance(node, Mapping):

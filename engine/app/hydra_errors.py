@@ -13,7 +13,7 @@ import re
 import sys
 from typing import Any, NoReturn
 
-from hydra.errors import ConfigCompositionException, HydraException, MissingConfigException, OverrideParseException
+from hydra.errors import ConfigCompositionException, HydraException, MissingConfigException, OverrideParseException, SearchPathException
 from omegaconf.errors import OmegaConfBaseException
 
 from engine.errors import ConfigError, EskError, did_you_mean
@@ -33,6 +33,9 @@ def config_error_from_hydra(ex: BaseException) -> ConfigError | None:
     """Translate a Hydra / OmegaConf composition failure into a ConfigError (None if it is not one)."""
     if isinstance(ex, MissingConfigException):
         return _missing_config(ex)
+    missing_dir = re.match(r"Additional config directory '(.*)' not found", str(ex))
+    if isinstance(ex, SearchPathException) and missing_dir:
+        return ConfigError("--config-dir", f"no such directory '{missing_dir.group(1)}'", value=missing_dir.group(1), hint="give an existing config dir (it holds group folders such as task/)")
     if isinstance(ex, OverrideParseException):
         first = str(ex).strip().splitlines()[0] if str(ex).strip() else "cannot parse the override"
         return ConfigError("", f"bad override: {first}", hint="write overrides as key=value, e.g. run.episodes=5")
@@ -85,17 +88,33 @@ def run_and_report(func: Any) -> Any:
         raise
     except KeyboardInterrupt:
         die(130, "esk: interrupted")
-    except Exception as ex:  # noqa: BLE001 - this is the CLI's last line of defence
+    except Exception as ex:
         if os.environ.get("ESK_DEBUG") or os.environ.get("HYDRA_FULL_ERROR"):
             raise
-        if isinstance(ex, ConfigError):
-            die(EXIT_CONFIG, f"esk: config error: {ex.one_line()}")
+        config_error = _config_error_in(ex)
+        if config_error is not None:
+            die(EXIT_CONFIG, f"esk: config error: {config_error.one_line()}")
+        trace = sys.modules.get("engine.record.trace")  # not imported here: it needs numpy
+        if trace is not None and isinstance(ex, trace.TraceError):
+            die(EXIT_CONFIG, f"esk: bad input: {ex}")
         translated = config_error_from_hydra(ex)
         if translated is not None:
             die(EXIT_CONFIG, f"esk: config error: {translated.one_line()}")
         if isinstance(ex, EskError | HydraException):
             die(1, f"esk: error: {ex}")
         die(1, f"esk: internal error: {type(ex).__name__}: {ex} (set ESK_DEBUG=1 for the traceback)")
+
+
+def _config_error_in(ex: BaseException) -> ConfigError | None:
+    """The ConfigError ``ex`` is or was raised from (Hydra wraps what its loaders raise)."""
+    seen: set[int] = set()
+    node: BaseException | None = ex
+    while node is not None and id(node) not in seen:
+        if isinstance(node, ConfigError):
+            return node
+        seen.add(id(node))
+        node = node.__cause__ or node.__context__
+    return None
 
 
 def _job_return_value(self: Any) -> Any:
@@ -107,8 +126,58 @@ def _job_return_value(self: Any) -> Any:
     raise self._return_value
 
 
+def _compose_once() -> None:
+    """Hydra composes the config twice per run (once to read ``hydra.mode``, once to run): compose once.
+
+    Without a sweep override the first composition is made in RUN mode, kept, and handed to the run that
+    follows with the same config name and overrides (Hydra adds ``hydra.mode=RUN`` to them); a sweep (or a preset that sets ``hydra.mode``) composes
+    as Hydra does.
+    """
+    from hydra._internal.hydra import Hydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.types import RunMode
+
+    if getattr(Hydra, "_esk_compose_once", False):
+        return
+    get_mode, compose_config = Hydra.get_mode, Hydra.compose_config
+
+    def once_get_mode(self: Any, config_name: str | None, overrides: list[str]) -> Any:
+        self._esk_cached = None
+        try:
+            sweep = any(o.is_sweep_override() for o in OverridesParser.create().parse_overrides(overrides))
+        except Exception:  # noqa: BLE001 - a bad override: Hydra's own path reports it
+            sweep = True
+        if sweep:
+            return get_mode(self, config_name, overrides)
+        try:
+            cfg = compose_config(self, config_name=config_name, overrides=overrides, run_mode=RunMode.RUN)
+        except Exception:  # noqa: BLE001 - as Hydra's get_mode: the run's own composition raises it again
+            return None
+        self._esk_cached = (config_name, list(overrides), cfg)
+        return cfg.hydra.mode
+
+    def once_compose_config(self: Any, config_name: str | None, overrides: list[str], run_mode: Any, with_log_configuration: bool = False, **kw: Any) -> Any:
+        cached, self._esk_cached = getattr(self, "_esk_cached", None), None
+        if cached is not None and run_mode == RunMode.RUN and cached[0] == config_name and [o for o in overrides if o != "hydra.mode=RUN"] == cached[1] and cached[2].hydra.mode in (None, RunMode.RUN):
+            cfg = cached[2]
+            if with_log_configuration:
+                from hydra.core.utils import configure_log
+
+                configure_log(cfg.hydra.hydra_logging, cfg.hydra.verbose)
+            return cfg
+        return compose_config(self, config_name=config_name, overrides=overrides, run_mode=run_mode, with_log_configuration=with_log_configuration, **kw)
+
+    Hydra.get_mode = once_get_mode  # type: ignore[method-assign]
+    Hydra.compose_config = once_compose_config  # type: ignore[method-assign]
+    Hydra._esk_compose_once = True  # type: ignore[attr-defined]
+
+
 def install() -> None:
-    """Route Hydra's error reporting through :func:`run_and_report` (pinned to hydra-core 1.3)."""
+    """Route Hydra's error reporting through :func:`run_and_report` (pinned to hydra-core 1.3); compose once."""
+    from engine.app import config_guard
+
+    config_guard.install()
+    _compose_once()
     import hydra._internal.hydra as hydra_core
     import hydra._internal.utils as hydra_utils
     from hydra.core.utils import JobReturn

@@ -75,6 +75,8 @@ def test_interrupted_sweep_resumes_without_losing_or_double_counting(tmp_path: P
     s["episodes"] = s["episodes"][:1]
     s["complete"] = False
     summaries[1].write_text(json.dumps(s))
+    rows = summaries[1].with_name("episodes.jsonl")  # what a resume reads: header line + one row per episode
+    rows.write_text("".join(rows.read_text().splitlines(keepends=True)[:2]))
     code, out, _ = esk("run", *args)
     assert code == 0 and out.count("(from a previous run)") == 3 + 1
     for p in summaries:

@@ -9,18 +9,25 @@ import numpy as np
 import pytest
 
 from engine.errors import EskError
-from engine.runtime.events import ArtifactWritten, EpisodeStart, SkillRan
 from engine.record.trace import TraceWriter, read_trace
+from engine.runtime.events import ArtifactWritten, DecisionMade, EpisodeStart, SkillRan
 
 
-def test_events_are_on_disk_as_soon_as_they_happen(tmp_path: Path) -> None:
+def test_events_are_on_disk_decision_by_decision(tmp_path: Path) -> None:
+    """The header at once; a decision's events as soon as the next decision starts (one flush per decision)."""
     w = TraceWriter(tmp_path / "t.jsonl")
     w.on_event(EpisodeStart(0, task="t", seed=4))
+    lines = (tmp_path / "t.jsonl").read_text().splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["type"] == "header" and json.loads(lines[0])["schema"] == 1
+    w.on_event(DecisionMade(1, phase="observe"))
     w.on_event(SkillRan(1, phase="observe", skill="capture_observation"))
+    assert len((tmp_path / "t.jsonl").read_text().splitlines()) == 1  # the decision being made is not on disk yet
+    w.on_event(DecisionMade(2, phase="observe"))
     lines = (tmp_path / "t.jsonl").read_text().splitlines()  # before close
-    assert json.loads(lines[0])["type"] == "header" and json.loads(lines[0])["schema"] == 1
-    assert json.loads(lines[1])["skill"] == "capture_observation"
+    assert [json.loads(x)["type"] for x in lines] == ["header", "decision", "skill"]
+    assert json.loads(lines[2])["skill"] == "capture_observation"
     w.close()
+    assert len((tmp_path / "t.jsonl").read_text().splitlines()) == 4
 
 
 def test_large_arrays_go_to_the_sidecar_by_reference(tmp_path: Path) -> None:

@@ -1,0 +1,230 @@
+"""What a config file may do, checked as Hydra loads it: YAML only names registered things.
+
+Hydra lets any config file reach anything: a task file with ``# @package _global_`` can set
+``hydra.callbacks`` (Hydra then imports and calls what it names) or a logging handler class, and a
+409-byte file of nested aliases expands to a billion nodes. :func:`install` wraps Hydra's loader so that,
+before a file is parsed for real:
+
+- it is at most :data:`MAX_BYTES`, UTF-8, valid YAML without duplicate keys, and expands to at most
+  :data:`MAX_NODES` nodes (aliases counted as expanded);
+- a file of a group reaches only its group's key: the global package is open to the preset groups
+  (:data:`GLOBAL_GROUPS`), and under ``hydra`` they may set only :data:`PRESET_HYDRA_KEYS`;
+- ``hydra.callbacks``, ``hydra.searchpath`` and logging come only from the command line or the primary config;
+- a ``_target_`` outside Hydra's own groups is refused, and inside them it must name a Hydra plugin.
+
+Every refusal is a :class:`~engine.errors.ConfigError` naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import yaml
+
+from engine.errors import ConfigError
+
+#: Largest config file accepted (the shipped ones are under 8 KiB).
+MAX_BYTES = 256 * 1024
+#: Most YAML nodes a file may expand to, aliases expanded (the default loop has about 700).
+MAX_NODES = 20_000
+#: Groups whose files are presets over the whole config (``# @package _global_`` is their point).
+GLOBAL_GROUPS = ("experiment", "ablation")
+#: What a preset may set under ``hydra``: how the sweep runs, never what Hydra imports.
+PRESET_HYDRA_KEYS = ("mode", "sweep", "sweeper.params", "run", "job.name")
+#: Hydra groups a user's config dir may add files to (their ``_target_`` must still name a plugin).
+USER_HYDRA_GROUPS = ("hydra/launcher", "hydra/sweeper")
+#: Modules a ``_target_`` in Hydra's own groups may come from.
+TARGET_PREFIXES = ("hydra_plugins.", "hydra._internal.core_plugins.")
+
+_installed = False
+
+
+def check_text(data: bytes, where: str) -> str:
+    """The text of a config file, or a ConfigError naming ``where`` (size, encoding, syntax, bombs)."""
+    if len(data) > MAX_BYTES:
+        raise ConfigError(where, f"config file too large (over {MAX_BYTES // 1024} KiB)", hint="split it, or keep data out of config files")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(where, f"not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})", hint="save the file as UTF-8") from None
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as e:
+        raise ConfigError(where + _mark(e), f"YAML syntax error: {getattr(e, 'problem', None) or str(e).splitlines()[0]}") from None
+    except RecursionError:
+        raise ConfigError(where, "YAML nested too deeply") from None
+    if root is not None:
+        _check_nodes(root, where)
+    return text
+
+
+def _mark(e: yaml.YAMLError) -> str:
+    mark = getattr(e, "problem_mark", None)
+    return f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+
+
+def _check_nodes(root: yaml.Node, where: str) -> None:
+    """Duplicate keys, and the expanded size (memoised per node, so an alias bomb is counted, not expanded)."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in sizes:
+            continue
+        children = _children(node)
+        if not done:
+            if isinstance(node, yaml.MappingNode):
+                _no_duplicates(node, where)
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+            continue
+        total = 1 + sum(sizes.get(id(c), 1) for c in children)
+        if total > MAX_NODES:
+            raise ConfigError(where, f"YAML expands to more than {MAX_NODES:,} nodes (aliases of aliases?)", hint="write the values out instead of nesting aliases")
+        sizes[id(node)] = total
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _no_duplicates(node: yaml.MappingNode, where: str) -> None:
+    seen: set[str] = set()
+    for key, _ in node.value:
+        if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+            if key.value in seen:
+                raise ConfigError(f"{where}:{key.start_mark.line + 1}", f"duplicate key '{key.value}'", value=key.value, hint="keep one of them")
+            seen.add(key.value)
+
+
+# ---------------------------------------------------------------- what a loaded file may reach
+
+
+def check_reach(config_path: str, primary: bool, trusted: bool, placed: dict[str, Any], where: str) -> None:
+    """Refuse a non-primary file that reaches further than its group (``placed``: its content where it lands).
+
+    ``trusted``: the file is Hydra's own, a plugin's or this package's (not from a user's config dir).
+    """
+    if primary or config_path == "hydra/config":
+        return
+    group = config_path.rsplit("/", 1)[0] if "/" in config_path else ""
+    if group == "hydra" or group.startswith("hydra/"):
+        if trusted:
+            return
+        if group not in USER_HYDRA_GROUPS:
+            raise ConfigError(where, f"a config dir may not add files to '{group}'", hint=f"only to {', '.join(USER_HYDRA_GROUPS)}; logging and callbacks belong in the primary config")
+        _targets(placed, where, allowed=True)
+        return
+    _targets(placed, where, allowed=False)
+    root = group.split("/")[0]
+    beyond = [k for k in placed if k != root]
+    if beyond and root not in GLOBAL_GROUPS:
+        raise ConfigError(where, f"a file of group '{group}' may only set '{root}.*', not '{beyond[0]}'", hint="drop the '# @package' line; presets over the whole config belong in experiment/")
+    for key in _leaf_paths(placed.get("hydra"), "hydra"):
+        if not any(key == f"hydra.{k}" or key.startswith(f"hydra.{k}.") for k in PRESET_HYDRA_KEYS):
+            allowed = ", ".join(f"hydra.{k}" for k in PRESET_HYDRA_KEYS)
+            raise ConfigError(where, f"a preset may not set '{key}'", hint=f"presets may set {allowed}; callbacks, search paths and logging come from the command line or the primary config")
+
+
+def _leaf_paths(node: Any, prefix: str) -> list[str]:
+    if node is None:
+        return []
+    if isinstance(node, dict) and node:
+        return [p for k, v in node.items() for p in _leaf_paths(v, f"{prefix}.{k}") or [f"{prefix}.{k}"]]
+    return [prefix]
+
+
+def _targets(node: Any, where: str, *, allowed: bool, path: str = "") -> None:
+    """``_target_`` keys: refused outside Hydra's groups; inside them, limited to Hydra plugins."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            key = f"{path}.{k}" if path else str(k)
+            if k != "_target_":
+                _targets(v, where, allowed=allowed, path=key)
+            elif not allowed:
+                raise ConfigError(f"{where}: {key}", "YAML names registered things; '_target_' is not accepted", value=v, hint="use a registered name (e.g. name: expert)")
+            elif not str(v).startswith(TARGET_PREFIXES):
+                raise ConfigError(f"{where}: {key}", f"'_target_: {v}' is not a Hydra plugin", value=v, hint=f"targets must start with {' or '.join(TARGET_PREFIXES)}")
+    elif isinstance(node, list):
+        for i, item in enumerate(node):
+            _targets(item, where, allowed=allowed, path=f"{path}[{i}]")
+
+
+def refuse_targets(data: Any, path: str = "") -> None:
+    """A composed, resolved config (a plain dict) holds no ``_target_`` outside ``hydra``."""
+    if isinstance(data, dict):
+        for k, v in data.items():
+            key = f"{path}.{k}" if path else str(k)
+            if k == "_target_":
+                raise ConfigError(key, "YAML names registered things; '_target_' is not accepted", value=v, hint="use a registered name (e.g. name: expert)")
+            if key != "hydra":
+                refuse_targets(v, key)
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            refuse_targets(v, f"{path}[{i}]")
+
+
+# ---------------------------------------------------------------- wiring into Hydra
+
+
+def install() -> None:
+    """Wrap Hydra's config sources and loader (pinned to hydra-core 1.3); idempotent."""
+    global _installed
+    if _installed:
+        return
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.sources_registry import SourcesRegistry
+    from hydra.core.plugins import Plugins
+
+    Plugins.instance()  # plugin discovery imports the config sources anew: patch the classes it registered
+    FileConfigSource = SourcesRegistry.instance().types["file"]
+    ImportlibResourcesConfigSource = SourcesRegistry.instance().types["pkg"]
+
+    file_load = FileConfigSource.load_config
+    pkg_load = ImportlibResourcesConfigSource.load_config
+    single = ConfigLoaderImpl._load_single_config
+
+    def load_file(self: Any, config_path: str) -> Any:
+        full = os.path.realpath(os.path.join(self.path, self._normalize_file_name(config_path)))
+        if os.path.isfile(full):
+            with open(full, "rb") as f:
+                check_text(f.read(MAX_BYTES + 1), _shown(full))
+        return file_load(self, config_path)
+
+    def load_pkg(self: Any, config_path: str) -> Any:
+        from importlib import resources
+
+        res = resources.files(self.path).joinpath(self._normalize_file_name(config_path))
+        if res.is_file():
+            check_text(res.read_bytes(), f"{self.path.replace('.', '/')}/{self._normalize_file_name(config_path)}")
+        return pkg_load(self, config_path)
+
+    def load_single(self: Any, default: Any, repo: Any) -> Any:
+        from omegaconf import OmegaConf
+
+        res = single(self, default, repo)
+        scheme, _, root = str(res.path or "").partition("://")
+        trusted = scheme == "structured" or res.provider in ("hydra", "main")
+        where = _shown(os.path.join(root.replace(".", "/") if scheme == "pkg" else root, f"{default.config_path}.yaml"))
+        placed = OmegaConf.to_container(res.config, resolve=False) if OmegaConf.is_config(res.config) else {}
+        check_reach(str(default.config_path), bool(default.primary), trusted, placed if isinstance(placed, dict) else {}, where)
+        return res
+
+    FileConfigSource.load_config = load_file  # type: ignore[method-assign]
+    ImportlibResourcesConfigSource.load_config = load_pkg  # type: ignore[method-assign]
+    ConfigLoaderImpl._load_single_config = load_single  # type: ignore[method-assign]
+    _installed = True
+
+
+def _shown(path: str) -> str:
+    """A path as the user knows it: relative to the working dir when inside it."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return path
+    return rel if not rel.startswith("..") else path
