@@ -1,10 +1,12 @@
 """Engine overhead: compile time, decisions per second with no-op skills, per-decision cost by part.
 
-    .venv/bin/python benchmarks/engine_overhead.py [--episodes 200]
+    .venv/bin/python benchmarks/engine_overhead.py [--episodes 40] [--repeats 7]
 
 Every figure is measured in this one run, side by side, on the toy world (no simulator): the skills are
 the library's ``noop``/``scripted`` doubles, so what is timed is the runtime itself — guards, admissible
-sets, invalidation, the context builder, the trace writer and the ``transitions`` machine.
+sets, invalidation, the context builder, the trace writer and the ``transitions`` machine. The variants
+(no trace, full trace, summaries only, full trace by the previous writer of ``benchmarks/legacy_trace.py``)
+are interleaved, in alternating order, ``--repeats`` times; medians per decision are printed.
 """
 
 from __future__ import annotations
@@ -19,14 +21,15 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from engine.compile.compiler import compile_loop  # noqa: E402
-from engine.app.config import compose, validate_config, validate_model  # noqa: E402
-from engine.runtime.loop import AgentLoop  # noqa: E402
-from engine.plugins import load_all  # noqa: E402
-from policies.schedulers import RuleScheduler  # noqa: E402
-from engine.spec.loop import LoopSpec  # noqa: E402
-from engine.testing.doubles import ToyEnv  # noqa: E402
-from engine.record.trace import TraceWriter  # noqa: E402
+from benchmarks.legacy_trace import LegacyTraceWriter
+from engine.app.config import compose, validate_config, validate_model
+from engine.compile.compiler import compile_loop
+from engine.plugins import load_all
+from engine.record.trace import TraceWriter
+from engine.runtime.loop import AgentLoop
+from engine.spec.loop import LoopSpec
+from engine.testing.doubles import ToyEnv
+from policies.schedulers import RuleScheduler
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
@@ -36,7 +39,7 @@ TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 def noop_loop(cfg: dict[str, Any]) -> dict[str, Any]:
     """The default loop with every skill replaced by a no-op; verify advances, recover retries."""
     loop = cfg["loop"]
-    for name, skill in loop["skills"].items():
+    for skill in loop["skills"].values():
         skill["fn"] = "noop"
         skill["params"] = {"horizon": 1} if skill.get("chunk") else {}
     loop["skills"]["verify_progress"].update(fn="scripted", params={"script": ["route:advance"]})
@@ -57,7 +60,8 @@ def median_time(fn: Any, n: int) -> float:
 
 
 
-def run(episodes: int, trace_dir: Path | None, cfg: dict[str, Any]) -> tuple[int, float]:
+def run(episodes: int, trace_dir: Path | None, cfg: dict[str, Any], writer_cls: Any = TraceWriter, values: bool = True) -> tuple[int, float]:
+    """Decisions and seconds for ``episodes`` toy episodes, each traced by ``writer_cls`` into ``trace_dir``."""
     from policies.planners import TemplatePlanner
 
     v = validate_config(cfg)
@@ -66,21 +70,21 @@ def run(episodes: int, trace_dir: Path | None, cfg: dict[str, Any]) -> tuple[int
     decisions = 0
     t0 = time.perf_counter()
     for i in range(episodes):
-        observers = []
-        writer = None
-        if trace_dir is not None:
-            writer = TraceWriter(trace_dir / f"e{i}.jsonl")
-            observers.append(writer)
-        r = loop.run_episode(i, observers=observers)
+        writer = writer_cls(trace_dir / f"e{i}.jsonl", values=values) if trace_dir is not None else None
+        r = loop.run_episode(i, observers=[writer] if writer else [])
         if writer:
             writer.close()
         decisions += r.stats["decisions"]
     return decisions, time.perf_counter() - t0
 
 
+VARIANTS = ("trace off", "trace full", "trace summaries", "trace full, old writer")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--episodes", type=int, default=40, help="episodes per sample")
+    parser.add_argument("--repeats", type=int, default=7, help="samples per variant, interleaved")
     args = parser.parse_args()
     load_all()
 
@@ -93,18 +97,27 @@ def main() -> None:
     cfg = noop_loop(compose(TOY + ["loop.budgets.steps=400"]))
     for real in ("capture_observation", "build_plan", "select_subgoal"):
         cfg["loop"]["skills"][real]["fn"] = real
+    per_decision: dict[str, list[float]] = {name: [] for name in VARIANTS}
+    decisions = 0
     with tempfile.TemporaryDirectory() as tmp:
-        d_trace, s_trace = run(args.episodes, Path(tmp), cfg)
-    d_bare, s_bare = run(args.episodes, None, cfg)
+        run(3, Path(tmp), cfg)  # warm-up: first-call costs belong to no variant
+        for r in range(args.repeats):
+            order = VARIANTS if r % 2 == 0 else tuple(reversed(VARIANTS))  # interleaved, alternating order
+            for name in order:
+                trace_dir = None if name == "trace off" else Path(tmp) / f"{r}-{VARIANTS.index(name)}"
+                writer = LegacyTraceWriter if "old" in name else TraceWriter
+                decisions, seconds = run(args.episodes, trace_dir, cfg, writer, values=name != "trace summaries")
+                per_decision[name].append(seconds / decisions * 1e6)
+    med = {name: statistics.median(xs) for name, xs in per_decision.items()}
 
-    print("== engine overhead (toy world, no-op skills; one run, same machine) ==")
+    print(f"== engine overhead (toy world, no-op skills; {args.repeats} interleaved samples of {args.episodes} episodes, medians) ==")
     print(f"compile default loop          : {compile_s * 1e3:8.2f} ms (median of 20)")
     print(f"validate+compile whole config : {validate_s * 1e3:8.2f} ms (median of 20)")
-    print(f"decisions/s, trace on         : {d_trace / s_trace:10.0f}  ({d_trace} decisions, {args.episodes} episodes)")
-    print(f"decisions/s, trace off        : {d_bare / s_bare:10.0f}")
-    print(f"per decision, trace on        : {s_trace / d_trace * 1e6:8.1f} us (guards + invalidation + context + trace + machine)")
-    print(f"per decision, trace off       : {s_bare / d_bare * 1e6:8.1f} us")
-    print(f"trace writing share           : {1 - (s_bare / d_bare) / (s_trace / d_trace):8.1%}")
+    print(f"decisions per sample          : {decisions:8d}")
+    for name in VARIANTS:
+        spread = f"{min(per_decision[name]):.1f}-{max(per_decision[name]):.1f}"
+        print(f"per decision, {name:22s}: {med[name]:8.1f} us   ({spread})")
+    print(f"trace writer, full values     : {med['trace full'] - med['trace off']:8.1f} us per decision (old writer: {med['trace full, old writer'] - med['trace off']:.1f})")
 
 
 if __name__ == "__main__":

@@ -8,8 +8,11 @@ to the same seed and step those actions with nothing else. Resets are excluded f
 medians over episodes measured in this one run:
 
 - ``loop/bare``: everything the loop does (engine, observation capture, trace, expert, oracle) over stepping;
-- ``engine/bare``: the runtime alone — guards, invalidation, context, trace, machine, the skills' own
-  bookkeeping — over stepping (loop time minus the env's, the actor's and the verifier's own time).
+- ``runtime/bare``: (bare + the runtime alone) over bare — the runtime being guards, invalidation, context,
+  trace, machine and the skills' own bookkeeping (loop time minus the env's, the actor's and the verifier's).
+
+Per seed, ``--repeats`` loop/bare pairs alternate which of the two runs first; each loop episode writes its
+own trace file (task, seed and repeat in the name).
 
 ``--trace full`` (default, as `esk run`) records artifact values; ``summary`` only summaries; ``off`` none.
 """
@@ -28,12 +31,10 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.app.config import compose, validate_config  # noqa: E402
-from engine.plugins import load_all  # noqa: E402
-from engine.app.runner import build_loop  # noqa: E402
-from engine.record.trace import TraceWriter  # noqa: E402
-
-
+from engine.app.config import compose, validate_config
+from engine.app.runner import build_loop
+from engine.plugins import load_all
+from engine.record.trace import TraceWriter
 
 
 class Recording:
@@ -51,22 +52,29 @@ class Recording:
         self.step_s += time.perf_counter() - t0
 
 
-def one(loop: Any, env: Any, seed: int, tmp: Path, trace: str) -> dict[str, float]:
+def one(loop: Any, env: Any, seed: int, trace_path: Path | None, trace: str, actions: list[Any]) -> dict[str, float]:
+    """One loop episode (traced into ``trace_path``) timed against bare stepping of ``actions``, in that order."""
     rec = Recording(env)
-    writer = TraceWriter(tmp / f"s{seed}.jsonl", values=trace == "full") if trace != "off" else None
+    writer = TraceWriter(trace_path, values=trace == "full") if trace_path is not None else None
     result = loop.run_episode(seed, observers=[writer] if writer else [])
     if writer:
         writer.close()
     env.step = rec._step
     reset_s = _time_reset(env, seed)
     loop_s = result.wall_s - reset_s
-    t0 = time.perf_counter()
-    for a in rec.actions:
-        env.step(a)
-    bare_s = time.perf_counter() - t0
     t = result.timers
     engine_s = loop_s - (t.get("env", 0.0) - reset_s) - t.get("actor", 0.0) - t.get("verifier", 0.0)
-    return {"loop": loop_s, "bare": bare_s, "engine": engine_s, "steps": len(rec.actions), "success": float(result.success)}
+    actions[:] = rec.actions
+    return {"loop": loop_s, "engine": engine_s, "steps": len(rec.actions), "success": float(result.success)}
+
+
+def bare(env: Any, seed: int, actions: list[Any]) -> float:
+    """Seconds to step ``actions`` on the same env from the same reset (the reset not timed)."""
+    env.reset(seed)
+    t0 = time.perf_counter()
+    for a in actions:
+        env.step(a)
+    return time.perf_counter() - t0
 
 
 def _time_reset(env: Any, seed: int) -> float:
@@ -79,23 +87,35 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=["lift_brick", "put_box_in_zone"])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=3, help="loop/bare pairs per seed, alternating which goes first")
     parser.add_argument("--vision", action="store_true")
     parser.add_argument("--trace", choices=["full", "summary", "off"], default="full", help="full: values too (the default of esk run); summary: run.trace.values=false")
     args = parser.parse_args()
     load_all()
-    print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} episodes; resets excluded) ==")
-    print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'engine/bare':>12s} {'success':>8s}")
+    print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} seeds x {args.repeats} interleaved pairs; resets excluded) ==")
+    print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'runtime/bare':>13s} {'success':>8s}")
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks:
             overrides = [f"task={task}"] + (["env.vision=true"] if args.vision else [])
             loop, c = build_loop(validate_config(compose(overrides)))
             loop.run_episode(10_000)  # warm-up: first-call costs are not the loop's
-            rows = [one(loop, c.env, s, Path(tmp), args.trace) for s in range(args.seeds)]
+            rows = []
+            for seed in range(args.seeds):
+                actions: list[Any] = []
+                for r in range(args.repeats):
+                    path = Path(tmp) / task / f"s{seed}_r{r}.jsonl" if args.trace != "off" else None  # one name per task, seed, repeat
+                    if r % 2 and actions:
+                        b = bare(c.env, seed, actions)
+                        row = one(loop, c.env, seed, path, args.trace, actions)
+                    else:
+                        row = one(loop, c.env, seed, path, args.trace, actions)
+                        b = bare(c.env, seed, actions)
+                    rows.append({**row, "bare": b})
             med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
-            ratio = statistics.median(r["loop"] / r["bare"] - 1 for r in rows)
-            eng = statistics.median(r["engine"] / r["bare"] for r in rows)
-            wins = sum(r["success"] for r in rows)
-            print(f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:+10.1%} {eng:12.1%} {wins:4.0f}/{len(rows)}")
+            ratio = statistics.median(r["loop"] / r["bare"] for r in rows)
+            runtime = statistics.median((r["bare"] + r["engine"]) / r["bare"] for r in rows)
+            wins = sum(r["success"] for r in rows) / args.repeats
+            print(f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:9.3f}x {runtime:12.3f}x {wins:4.0f}/{args.seeds}")
             c.env.close()
 
 

@@ -287,6 +287,8 @@ def main(argv: list[str] | None = None) -> None:
     if verb == "report" and overrides and "=" not in overrides[0]:
         overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
     quiet = _QUIET if verb in ("check", "graph", "report") else []
+    if quiet and not {"-m", "--multirun"} & set(flags):
+        quiet = [*quiet, "hydra.mode=RUN"]  # a preset's sweep is not checked point by point unless -m asks
     sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]
     app = table[verb]
     (app if verb in VERBS else app.load())()

@@ -215,6 +215,20 @@ def install() -> None:
         check_reach(str(default.config_path), bool(default.primary), trusted, placed if isinstance(placed, dict) else {}, where)
         return res
 
+    load_configuration = ConfigLoaderImpl.load_configuration
+
+    def load_config_checked(self: Any, *args: Any, **kwargs: Any) -> Any:
+        from hydra.errors import HydraException
+        from omegaconf.errors import OmegaConfBaseException
+
+        try:
+            return load_configuration(self, *args, **kwargs)
+        except (ConfigError, HydraException, OmegaConfBaseException):
+            raise
+        except Exception as e:  # noqa: BLE001 - Hydra raises ValueError/TypeError for malformed files (a defaults list that is a mapping)
+            raise ConfigError("", f"cannot compose the config: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from e
+
+    ConfigLoaderImpl.load_configuration = load_config_checked  # type: ignore[method-assign]
     FileConfigSource.load_config = load_file  # type: ignore[method-assign]
     ImportlibResourcesConfigSource.load_config = load_pkg  # type: ignore[method-assign]
     ConfigLoaderImpl._load_single_config = load_single  # type: ignore[method-assign]

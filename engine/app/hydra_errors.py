@@ -153,7 +153,7 @@ def _compose_once() -> None:
             cfg = compose_config(self, config_name=config_name, overrides=overrides, run_mode=RunMode.RUN)
         except Exception:  # noqa: BLE001 - as Hydra's get_mode: the run's own composition raises it again
             return None
-        self._esk_cached = (config_name, list(overrides), cfg)
+        self._esk_cached = (config_name, [o for o in overrides if o != "hydra.mode=RUN"], cfg)
         return cfg.hydra.mode
 
     def once_compose_config(self: Any, config_name: str | None, overrides: list[str], run_mode: Any, with_log_configuration: bool = False, **kw: Any) -> Any:

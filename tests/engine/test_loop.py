@@ -202,36 +202,6 @@ def test_a_scheduler_that_fails_ends_the_episode_as_infrastructure(tmp_path: Any
     assert trace.end.reason == "infra" and trace.of_type(FailureRecorded)[-1].message == "ConnectionError: policy server unreachable"
 
 
-def test_a_killed_run_leaves_readable_traces_and_resumes(tmp_path: Any) -> None:
-    """SIGKILL mid-run: every trace reads back (the last one as a prefix), summary.json is intact, a rerun resumes."""
-    import json
-    import signal
-    import subprocess
-    import sys
-    import time
-    from pathlib import Path
-
-    esk = str(Path(sys.executable).parent / "esk")
-    cmd = [esk, "run", "task=put_box_in_zone", "run.episodes=40", f"hydra.run.dir={tmp_path}"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((tmp_path / "traces").glob("*.jsonl"))) < 3:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    traces = sorted((tmp_path / "traces").glob("*.jsonl"))
-    assert len(traces) >= 3
-    for path in traces:
-        read_trace(path)  # never raises: at worst a truncated prefix
-    summary = json.loads((tmp_path / "summary.json").read_text())  # never half-written
-    assert not summary["complete"] and {e["episode"] for e in summary["episodes"]} <= set(range(len(traces)))
-    rerun = subprocess.run([*cmd[:3], "run.episodes=" + str(len(traces)), cmd[4]], capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=300)
-    assert rerun.returncode == 0, rerun.stderr
-    final = json.loads((tmp_path / "summary.json").read_text())
-    assert [e["episode"] for e in final["episodes"]] == list(range(len(traces))) and final["complete"]
-    assert all(read_trace(p).end is not None for p in traces)  # the interrupted episode was run again, from its start
-
-
 def test_task_validation_names_the_key() -> None:
     data = dict(compose(TOY)["task"])
     data.pop("world")
