@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test bench clean
+.PHONY: install run test lint bench clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -20,8 +20,15 @@ run: install                                      ## one short episode on the em
 test: install                                     ## the whole test suite
 	$(PY) -m pytest -q $(ARGS)
 
-bench: install                                    ## benchmarks (figures, not pass/fail)
+lint: install                                     ## ruff, as CI runs it
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+bench: install                                    ## benchmarks (figures, not pass/fail); each prints its own table
 	$(PY) benchmarks/engine_overhead.py
+	$(PY) benchmarks/loop_vs_bare.py
+	$(PY) benchmarks/summary_throughput.py
+	$(PY) benchmarks/sweep_throughput.py
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache

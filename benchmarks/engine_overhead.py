@@ -34,8 +34,6 @@ from policies.schedulers import RuleScheduler
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
 
-
-
 def noop_loop(cfg: dict[str, Any]) -> dict[str, Any]:
     """The default loop with every skill replaced by a no-op; verify advances, recover retries."""
     loop = cfg["loop"]
@@ -59,23 +57,24 @@ def median_time(fn: Any, n: int) -> float:
     return statistics.median(samples)
 
 
-
-def run(episodes: int, trace_dir: Path | None, cfg: dict[str, Any], writer_cls: Any = TraceWriter, values: bool = True) -> tuple[int, float]:
-    """Decisions and seconds for ``episodes`` toy episodes, each traced by ``writer_cls`` into ``trace_dir``."""
+def run(
+    episodes: int, trace_dir: Path | None, cfg: dict[str, Any], writer_cls: Any = TraceWriter, values: bool = True
+) -> tuple[int, float, float]:
+    """Decisions, wall and CPU seconds for ``episodes`` toy episodes, each traced by ``writer_cls`` into ``trace_dir``."""
     from policies.planners import TemplatePlanner
 
     v = validate_config(cfg)
     env = ToyEnv(v.task)
     loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), planner=TemplatePlanner())
     decisions = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(episodes):
         writer = writer_cls(trace_dir / f"e{i}.jsonl", values=values) if trace_dir is not None else None
         r = loop.run_episode(i, observers=[writer] if writer else [])
         if writer:
             writer.close()
         decisions += r.stats["decisions"]
-    return decisions, time.perf_counter() - t0
+    return decisions, time.perf_counter() - t0, time.process_time() - c0
 
 
 VARIANTS = ("trace off", "trace full", "trace summaries", "trace full, old writer")
@@ -98,6 +97,7 @@ def main() -> None:
     for real in ("capture_observation", "build_plan", "select_subgoal"):
         cfg["loop"]["skills"][real]["fn"] = real
     per_decision: dict[str, list[float]] = {name: [] for name in VARIANTS}
+    cpu: dict[str, list[float]] = {name: [] for name in VARIANTS}
     decisions = 0
     with tempfile.TemporaryDirectory() as tmp:
         run(3, Path(tmp), cfg)  # warm-up: first-call costs belong to no variant
@@ -106,18 +106,24 @@ def main() -> None:
             for name in order:
                 trace_dir = None if name == "trace off" else Path(tmp) / f"{r}-{VARIANTS.index(name)}"
                 writer = LegacyTraceWriter if "old" in name else TraceWriter
-                decisions, seconds = run(args.episodes, trace_dir, cfg, writer, values=name != "trace summaries")
+                decisions, seconds, cpu_s = run(args.episodes, trace_dir, cfg, writer, values=name != "trace summaries")
                 per_decision[name].append(seconds / decisions * 1e6)
+                cpu[name].append(cpu_s / decisions * 1e6)
     med = {name: statistics.median(xs) for name, xs in per_decision.items()}
+    med_cpu = {name: statistics.median(xs) for name, xs in cpu.items()}
 
     print(f"== engine overhead (toy world, no-op skills; {args.repeats} interleaved samples of {args.episodes} episodes, medians) ==")
     print(f"compile default loop          : {compile_s * 1e3:8.2f} ms (median of 20)")
     print(f"validate+compile whole config : {validate_s * 1e3:8.2f} ms (median of 20)")
     print(f"decisions per sample          : {decisions:8d}")
+    print(f"{'per decision':36s}{'wall us':>9s} {'(min-max)':>15s} {'CPU us':>8s}")
     for name in VARIANTS:
-        spread = f"{min(per_decision[name]):.1f}-{max(per_decision[name]):.1f}"
-        print(f"per decision, {name:22s}: {med[name]:8.1f} us   ({spread})")
-    print(f"trace writer, full values     : {med['trace full'] - med['trace off']:8.1f} us per decision (old writer: {med['trace full, old writer'] - med['trace off']:.1f})")
+        spread = f"({min(per_decision[name]):.1f}-{max(per_decision[name]):.1f})"
+        print(f"  {name:34s}{med[name]:9.1f} {spread:>15s} {med_cpu[name]:8.1f}")
+    for label, m in (("wall", med), ("CPU", med_cpu)):
+        print(
+            f"trace writer, full values, {label:4s}: {m['trace full'] - m['trace off']:8.1f} us per decision (old writer: {m['trace full, old writer'] - m['trace off']:.1f})"
+        )
 
 
 if __name__ == "__main__":

@@ -89,10 +89,17 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=3, help="loop/bare pairs per seed, alternating which goes first")
     parser.add_argument("--vision", action="store_true")
-    parser.add_argument("--trace", choices=["full", "summary", "off"], default="full", help="full: values too (the default of esk run); summary: run.trace.values=false")
+    parser.add_argument(
+        "--trace",
+        choices=["full", "summary", "off"],
+        default="full",
+        help="full: values too (the default of esk run); summary: run.trace.values=false",
+    )
     args = parser.parse_args()
     load_all()
-    print(f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} seeds x {args.repeats} interleaved pairs; resets excluded) ==")
+    print(
+        f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} seeds x {args.repeats} interleaved pairs; resets excluded) =="
+    )
     print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'runtime/bare':>13s} {'success':>8s}")
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks:
@@ -115,7 +122,9 @@ def main() -> None:
             ratio = statistics.median(r["loop"] / r["bare"] for r in rows)
             runtime = statistics.median((r["bare"] + r["engine"]) / r["bare"] for r in rows)
             wins = sum(r["success"] for r in rows) / args.repeats
-            print(f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:9.3f}x {runtime:12.3f}x {wins:4.0f}/{args.seeds}")
+            print(
+                f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:9.3f}x {runtime:12.3f}x {wins:4.0f}/{args.seeds}"
+            )
             c.env.close()
 
 

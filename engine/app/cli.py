@@ -97,7 +97,9 @@ def graph_app(cfg: DictConfig) -> None:
     v, _ = resolve(cfg)
     spec = v.app.graph
     if spec.overlay and not Path(spec.overlay).is_dir():
-        raise ConfigError("graph.overlay", f"no such run or sweep dir '{spec.overlay}'", value=spec.overlay, hint="give a dir that `esk run` wrote")
+        raise ConfigError(
+            "graph.overlay", f"no such run or sweep dir '{spec.overlay}'", value=spec.overlay, hint="give a dir that `esk run` wrote"
+        )
     overlay = g.overlay_from_traces(g.find_traces(spec.overlay)) if spec.overlay else None
     fmt = spec.format.value
     if fmt in ("svg", "png"):
@@ -130,7 +132,9 @@ def run_app(cfg: DictConfig) -> float:
     live = v.app.run.progress if v.app.run.progress is not None else console.is_terminal
     n = v.app.run.episodes
     task, ablation = escape(str(v.app.task.get("name"))), escape(str(v.app.ablation.get("name", "full")))
-    console.print(f"esk run: task [bold]{task}[/] ({v.app.env.name}), {n} episode(s) from seed {v.app.seed}, ablation {ablation} → {escape(str(out))}")
+    console.print(
+        f"esk run: task [bold]{task}[/] ({v.app.env.name}), {n} episode(s) from seed {v.app.seed}, ablation {ablation} → {escape(str(out))}"
+    )
     with RunProgress(n, console, live) as progress:
         summary = run_episodes(v, resolved, out, observers=[progress], on_episode=progress.episode_done, run_dir=run_dir, redact=secrets)
     console.print(summary_table(summary))
@@ -213,7 +217,12 @@ def _check_report_dir(root: str | None) -> None:
     if root is None:
         raise ConfigError("report.dir", "no run or sweep directory given", hint="usage: esk report DIR")
     if not Path(root).is_dir():
-        raise ConfigError("report.dir", f"'{root}' is not a directory", value=root, hint="give the run or sweep dir of `esk run` (it holds summary.json files)")
+        raise ConfigError(
+            "report.dir",
+            f"'{root}' is not a directory",
+            value=root,
+            hint="give the run or sweep dir of `esk run` (it holds summary.json files)",
+        )
     found = [p for p in Path(root).rglob("summary.json") if "report" not in p.relative_to(root).parts]
     if not found:
         raise ConfigError("report.dir", f"'{root}' holds no summary.json", value=root, hint="give the run or sweep dir of `esk run`")
@@ -221,9 +230,21 @@ def _check_report_dir(root: str | None) -> None:
         try:
             data = json.loads(path.read_bytes().decode("utf-8"))
         except (UnicodeDecodeError, ValueError) as e:
-            raise ConfigError(str(path), f"not a readable summary ({type(e).__name__}: {str(e).splitlines()[0]})", hint="rerun `esk run` into that dir to rewrite it, or remove the file") from None
-        if not isinstance(data, dict) or not isinstance(data.get("episodes"), list) or not all(isinstance(r, dict) for r in data["episodes"]):
-            raise ConfigError(str(path), "not a summary of `esk run` (no list of episode rows)", hint="rerun `esk run` into that dir to rewrite it, or remove the file")
+            raise ConfigError(
+                str(path),
+                f"not a readable summary ({type(e).__name__}: {str(e).splitlines()[0]})",
+                hint="rerun `esk run` into that dir to rewrite it, or remove the file",
+            ) from None
+        if (
+            not isinstance(data, dict)
+            or not isinstance(data.get("episodes"), list)
+            or not all(isinstance(r, dict) for r in data["episodes"])
+        ):
+            raise ConfigError(
+                str(path),
+                "not a summary of `esk run` (no list of episode rows)",
+                hint="rerun `esk run` into that dir to rewrite it, or remove the file",
+            )
 
 
 VERBS: dict[str, Any] = {"check": check_app, "graph": graph_app, "run": run_app, "report": report_app}
@@ -243,7 +264,19 @@ def verbs() -> dict[str, Any]:
 
 
 #: Hydra's flags that take a value (``--config-dir DIR``); ``--info`` takes one only from its choices.
-_VALUE_FLAGS = {"--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn", "--cfg", "-c", "--package", "-p", "--experimental-rerun"}
+_VALUE_FLAGS = {
+    "--config-dir",
+    "-cd",
+    "--config-path",
+    "-cp",
+    "--config-name",
+    "-cn",
+    "--cfg",
+    "-c",
+    "--package",
+    "-p",
+    "--experimental-rerun",
+}
 _INFO_VALUES = {"all", "config", "defaults", "defaults-tree", "plugins", "searchpath"}
 
 
@@ -292,4 +325,3 @@ def main(argv: list[str] | None = None) -> None:
     sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]
     app = table[verb]
     (app if verb in VERBS else app.load())()
-

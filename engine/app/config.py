@@ -95,7 +95,7 @@ class AppConfig(Strict):
     actor: ComponentConfig | None = None
     verifier: ComponentConfig | None = None
     planner: ComponentConfig | None = None
-    faults: list[FaultSpec] = []
+    faults: list[FaultSpec] = Field(default_factory=list)
     run: RunSpec = RunSpec()
     graph: GraphSpec = GraphSpec()
     seed: int = 0
@@ -182,7 +182,12 @@ def _validate_task(app: AppConfig) -> Any:
     task = dict(app.task)
     world = task.pop("world", None) or next((n for n in ENVS if ENVS.entry(n).meta.get("default_world")), None)
     if world is not None and world != app.env.name:
-        raise ConfigError("task.world", f"task '{task.get('name', '?')}' is for env '{world}', but env is '{app.env.name}'", value=world, hint=f"add env={world} to the command line")
+        raise ConfigError(
+            "task.world",
+            f"task '{task.get('name', '?')}' is for env '{world}', but env is '{app.env.name}'",
+            value=world,
+            hint=f"add env={world} to the command line",
+        )
     validator = ENVS.entry(app.env.name).meta.get("validate_task")
     return validator(task) if validator else task
 
@@ -193,16 +198,28 @@ def _check_components(app: AppConfig, compiled: CompiledLoop, params: Mapping[st
         requestable = set().union(*(compiled.skills[s].routes for p in compiled.order for s in compiled.phases[p].skills))
         for route in VERIFIERS.entry(app.verifier.name).meta.get("routes", ()):
             if route not in requestable:
-                raise ConfigError("verifier.name", f"verifier '{app.verifier.name}' can answer '{route}', but no skill of the loop may request that route", hint=f"declare loop.routes.{route} and list it in the verify skill's routes")
+                raise ConfigError(
+                    "verifier.name",
+                    f"verifier '{app.verifier.name}' can answer '{route}', but no skill of the loop may request that route",
+                    hint=f"declare loop.routes.{route} and list it in the verify skill's routes",
+                )
     actor_horizon = getattr(params.get("actor"), "horizon", None)
     for name, skill in compiled.skills.items():
         horizon = skill.spec.params.get("horizon") or actor_horizon
         if skill.physical and horizon is not None and horizon > (skill.max_horizon or 0):
-            raise ConfigError(f"loop.skills.{name}.chunk.max_horizon", f"the actor's chunks (H={horizon}) exceed max_horizon={skill.max_horizon}", hint="raise max_horizon or lower the horizon (actor.horizon or the skill's params.horizon)")
+            raise ConfigError(
+                f"loop.skills.{name}.chunk.max_horizon",
+                f"the actor's chunks (H={horizon}) exceed max_horizon={skill.max_horizon}",
+                hint="raise max_horizon or lower the horizon (actor.horizon or the skill's params.horizon)",
+            )
     perturbations = ENVS.entry(app.env.name).meta.get("perturbations", ())
     for i, fault in enumerate(app.faults):
         if fault.physical and fault.kind.value not in perturbations:
-            raise ConfigError(f"faults[{i}].kind", f"env '{app.env.name}' cannot perturb '{fault.kind.value}'", hint=f"it supports: {', '.join(perturbations) or 'none'}")
+            raise ConfigError(
+                f"faults[{i}].kind",
+                f"env '{app.env.name}' cannot perturb '{fault.kind.value}'",
+                hint=f"it supports: {', '.join(perturbations) or 'none'}",
+            )
 
 
 # ---------------------------------------------------------------- pydantic errors -> ConfigError
@@ -243,7 +260,9 @@ def _missing(model: type[BaseModel], parts: list[Any], data: Any, path: str) -> 
     unknown = [str(k) for k in siblings if str(k) not in known] if isinstance(siblings, Mapping) else []
     close = difflib.get_close_matches(name, unknown, n=1, cutoff=0.6)
     if close:
-        return ConfigError(path, f"required key is missing; '{close[0]}' looks like a typo of it", value=close[0], hint=f"rename '{close[0]}' to '{name}'")
+        return ConfigError(
+            path, f"required key is missing; '{close[0]}' looks like a typo of it", value=close[0], hint=f"rename '{close[0]}' to '{name}'"
+        )
     return ConfigError(path, "required key is missing", hint=f"set it in the YAML or add {path}=VALUE to the command line")
 
 

@@ -47,7 +47,9 @@ def check_text(data: bytes, where: str) -> str:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise ConfigError(where, f"not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})", hint="save the file as UTF-8") from None
+        raise ConfigError(
+            where, f"not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})", hint="save the file as UTF-8"
+        ) from None
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as e:
@@ -81,7 +83,11 @@ def _check_nodes(root: yaml.Node, where: str) -> None:
             continue
         total = 1 + sum(sizes.get(id(c), 1) for c in children)
         if total > MAX_NODES:
-            raise ConfigError(where, f"YAML expands to more than {MAX_NODES:,} nodes (aliases of aliases?)", hint="write the values out instead of nesting aliases")
+            raise ConfigError(
+                where,
+                f"YAML expands to more than {MAX_NODES:,} nodes (aliases of aliases?)",
+                hint="write the values out instead of nesting aliases",
+            )
         sizes[id(node)] = total
 
 
@@ -98,7 +104,9 @@ def _no_duplicates(node: yaml.MappingNode, where: str) -> None:
     for key, _ in node.value:
         if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
             if key.value in seen:
-                raise ConfigError(f"{where}:{key.start_mark.line + 1}", f"duplicate key '{key.value}'", value=key.value, hint="keep one of them")
+                raise ConfigError(
+                    f"{where}:{key.start_mark.line + 1}", f"duplicate key '{key.value}'", value=key.value, hint="keep one of them"
+                )
             seen.add(key.value)
 
 
@@ -117,18 +125,30 @@ def check_reach(config_path: str, primary: bool, trusted: bool, placed: dict[str
         if trusted:
             return
         if group not in USER_HYDRA_GROUPS:
-            raise ConfigError(where, f"a config dir may not add files to '{group}'", hint=f"only to {', '.join(USER_HYDRA_GROUPS)}; logging and callbacks belong in the primary config")
+            raise ConfigError(
+                where,
+                f"a config dir may not add files to '{group}'",
+                hint=f"only to {', '.join(USER_HYDRA_GROUPS)}; logging and callbacks belong in the primary config",
+            )
         _targets(placed, where, allowed=True)
         return
     _targets(placed, where, allowed=False)
     root = group.split("/")[0]
     beyond = [k for k in placed if k != root]
     if beyond and root not in GLOBAL_GROUPS:
-        raise ConfigError(where, f"a file of group '{group}' may only set '{root}.*', not '{beyond[0]}'", hint="drop the '# @package' line; presets over the whole config belong in experiment/")
+        raise ConfigError(
+            where,
+            f"a file of group '{group}' may only set '{root}.*', not '{beyond[0]}'",
+            hint="drop the '# @package' line; presets over the whole config belong in experiment/",
+        )
     for key in _leaf_paths(placed.get("hydra"), "hydra"):
         if not any(key == f"hydra.{k}" or key.startswith(f"hydra.{k}.") for k in PRESET_HYDRA_KEYS):
             allowed = ", ".join(f"hydra.{k}" for k in PRESET_HYDRA_KEYS)
-            raise ConfigError(where, f"a preset may not set '{key}'", hint=f"presets may set {allowed}; callbacks, search paths and logging come from the command line or the primary config")
+            raise ConfigError(
+                where,
+                f"a preset may not set '{key}'",
+                hint=f"presets may set {allowed}; callbacks, search paths and logging come from the command line or the primary config",
+            )
 
 
 def _leaf_paths(node: Any, prefix: str) -> list[str]:
@@ -147,9 +167,19 @@ def _targets(node: Any, where: str, *, allowed: bool, path: str = "") -> None:
             if k != "_target_":
                 _targets(v, where, allowed=allowed, path=key)
             elif not allowed:
-                raise ConfigError(f"{where}: {key}", "YAML names registered things; '_target_' is not accepted", value=v, hint="use a registered name (e.g. name: expert)")
+                raise ConfigError(
+                    f"{where}: {key}",
+                    "YAML names registered things; '_target_' is not accepted",
+                    value=v,
+                    hint="use a registered name (e.g. name: expert)",
+                )
             elif not str(v).startswith(TARGET_PREFIXES):
-                raise ConfigError(f"{where}: {key}", f"'_target_: {v}' is not a Hydra plugin", value=v, hint=f"targets must start with {' or '.join(TARGET_PREFIXES)}")
+                raise ConfigError(
+                    f"{where}: {key}",
+                    f"'_target_: {v}' is not a Hydra plugin",
+                    value=v,
+                    hint=f"targets must start with {' or '.join(TARGET_PREFIXES)}",
+                )
     elif isinstance(node, list):
         for i, item in enumerate(node):
             _targets(item, where, allowed=allowed, path=f"{path}[{i}]")
@@ -161,7 +191,12 @@ def refuse_targets(data: Any, path: str = "") -> None:
         for k, v in data.items():
             key = f"{path}.{k}" if path else str(k)
             if k == "_target_":
-                raise ConfigError(key, "YAML names registered things; '_target_' is not accepted", value=v, hint="use a registered name (e.g. name: expert)")
+                raise ConfigError(
+                    key,
+                    "YAML names registered things; '_target_' is not accepted",
+                    value=v,
+                    hint="use a registered name (e.g. name: expert)",
+                )
             if key != "hydra":
                 refuse_targets(v, key)
     elif isinstance(data, list):
@@ -225,7 +260,7 @@ def install() -> None:
             return load_configuration(self, *args, **kwargs)
         except (ConfigError, HydraException, OmegaConfBaseException):
             raise
-        except Exception as e:  # noqa: BLE001 - Hydra raises ValueError/TypeError for malformed files (a defaults list that is a mapping)
+        except Exception as e:
             raise ConfigError("", f"cannot compose the config: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from e
 
     ConfigLoaderImpl.load_configuration = load_config_checked  # type: ignore[method-assign]

@@ -35,7 +35,12 @@ def config_error_from_hydra(ex: BaseException) -> ConfigError | None:
         return _missing_config(ex)
     missing_dir = re.match(r"Additional config directory '(.*)' not found", str(ex))
     if isinstance(ex, SearchPathException) and missing_dir:
-        return ConfigError("--config-dir", f"no such directory '{missing_dir.group(1)}'", value=missing_dir.group(1), hint="give an existing config dir (it holds group folders such as task/)")
+        return ConfigError(
+            "--config-dir",
+            f"no such directory '{missing_dir.group(1)}'",
+            value=missing_dir.group(1),
+            hint="give an existing config dir (it holds group folders such as task/)",
+        )
     if isinstance(ex, OverrideParseException):
         first = str(ex).strip().splitlines()[0] if str(ex).strip() else "cannot parse the override"
         return ConfigError("", f"bad override: {first}", hint="write overrides as key=value, e.g. run.episodes=5")
@@ -75,7 +80,7 @@ def _omegaconf_error(err: OmegaConfBaseException, outer: str) -> ConfigError:
 
 def _keys(node: Any) -> list[str]:
     try:
-        return [str(k) for k in node.keys()]  # type: ignore[union-attr]
+        return [str(k) for k in node]  # type: ignore[union-attr]
     except Exception:  # noqa: BLE001 - any node without keys simply offers no suggestion
         return []
 
@@ -156,16 +161,26 @@ def _compose_once() -> None:
         self._esk_cached = (config_name, [o for o in overrides if o != "hydra.mode=RUN"], cfg)
         return cfg.hydra.mode
 
-    def once_compose_config(self: Any, config_name: str | None, overrides: list[str], run_mode: Any, with_log_configuration: bool = False, **kw: Any) -> Any:
+    def once_compose_config(
+        self: Any, config_name: str | None, overrides: list[str], run_mode: Any, with_log_configuration: bool = False, **kw: Any
+    ) -> Any:
         cached, self._esk_cached = getattr(self, "_esk_cached", None), None
-        if cached is not None and run_mode == RunMode.RUN and cached[0] == config_name and [o for o in overrides if o != "hydra.mode=RUN"] == cached[1] and cached[2].hydra.mode in (None, RunMode.RUN):
+        if (
+            cached is not None
+            and run_mode == RunMode.RUN
+            and cached[0] == config_name
+            and [o for o in overrides if o != "hydra.mode=RUN"] == cached[1]
+            and cached[2].hydra.mode in (None, RunMode.RUN)
+        ):
             cfg = cached[2]
             if with_log_configuration:
                 from hydra.core.utils import configure_log
 
                 configure_log(cfg.hydra.hydra_logging, cfg.hydra.verbose)
             return cfg
-        return compose_config(self, config_name=config_name, overrides=overrides, run_mode=run_mode, with_log_configuration=with_log_configuration, **kw)
+        return compose_config(
+            self, config_name=config_name, overrides=overrides, run_mode=run_mode, with_log_configuration=with_log_configuration, **kw
+        )
 
     Hydra.get_mode = once_get_mode  # type: ignore[method-assign]
     Hydra.compose_config = once_compose_config  # type: ignore[method-assign]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Self
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -33,7 +33,7 @@ class RunProgress:
         self.task = self.progress.add_task("run", total=total, status="")
         self._status: dict[str, str] = {}
 
-    def __enter__(self) -> RunProgress:
+    def __enter__(self) -> Self:
         self.progress.start()
         return self
 
@@ -80,7 +80,16 @@ def summary_table(summary: dict[str, Any]) -> Table:
         table.add_column(col, justify="right" if col not in ("reason", "success") else "left")
     for e in summary["episodes"]:
         table.add_row(
-            str(e["episode"]), str(e["seed"]), "yes" if e["success"] else "no", e["reason"], str(e["env_steps"]), str(e["decisions"]),
-            str(e["chunks"]), str(e["recoveries"]), str(e["blocked"]), str(e["infra_failures"]), f"{e['wall_s']:.2f}",
+            str(e["episode"]),
+            str(e["seed"]),
+            "yes" if e["success"] else "no",
+            e["reason"],
+            str(e["env_steps"]),
+            str(e["decisions"]),
+            str(e["chunks"]),
+            str(e["recoveries"]),
+            str(e["blocked"]),
+            str(e["infra_failures"]),
+            f"{e['wall_s']:.2f}",
         )
     return table

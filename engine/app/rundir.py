@@ -102,7 +102,11 @@ class RunDir:
             lock.seek(0)
             holder = lock.read().strip() or "?"
             lock.close()
-            raise ConfigError("hydra.run.dir", f"{self.path} is being written by another esk process (pid {holder})", hint="wait for it to finish, or choose another hydra.run.dir") from None
+            raise ConfigError(
+                "hydra.run.dir",
+                f"{self.path} is being written by another esk process (pid {holder})",
+                hint="wait for it to finish, or choose another hydra.run.dir",
+            ) from None
         lock.seek(0)
         lock.truncate()
         lock.write(str(os.getpid()))
@@ -123,7 +127,11 @@ class RunDir:
                 hint="choose a new hydra.run.dir, or rerun with that run's config (its config.yaml) to resume it",
             )
         if rows and not resume:
-            raise ConfigError("run.resume", f"run.resume=false, but {self.path} already holds {len(rows)} finished episode(s)", hint="choose a new hydra.run.dir (nothing is overwritten)")
+            raise ConfigError(
+                "run.resume",
+                f"run.resume=false, but {self.path} already holds {len(rows)} finished episode(s)",
+                hint="choose a new hydra.run.dir (nothing is overwritten)",
+            )
         return rows
 
     def start(self) -> None:

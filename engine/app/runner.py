@@ -34,7 +34,17 @@ from engine.runtime.loop import AgentLoop, EpisodeResult
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
 
-__all__ = ["SUMMARY", "Components", "build_components", "build_loop", "config_hash", "load_summary", "open_run_dir", "run_episodes", "warm_env"]
+__all__ = [
+    "SUMMARY",
+    "Components",
+    "build_components",
+    "build_loop",
+    "config_hash",
+    "load_summary",
+    "open_run_dir",
+    "run_episodes",
+    "warm_env",
+]
 
 
 @dataclass
@@ -72,7 +82,9 @@ def build_components(v: Validated, env: Any = None) -> Components:
 def build_loop(v: Validated, observers: Iterable[Any] = (), env: Any = None) -> tuple[AgentLoop, Components]:
     """An AgentLoop wired to freshly built components (``env``: reuse this one)."""
     c = build_components(v, env)
-    loop = AgentLoop(v.compiled, c.env, c.scheduler, actor=c.actor, verifier=c.verifier, planner=c.planner, faults=c.faults, observers=list(observers))
+    loop = AgentLoop(
+        v.compiled, c.env, c.scheduler, actor=c.actor, verifier=c.verifier, planner=c.planner, faults=c.faults, observers=list(observers)
+    )
     return loop, c
 
 

@@ -45,7 +45,16 @@ def esk_process() -> Callable[..., subprocess.CompletedProcess[str]]:
     """``esk_process(*args, env=None)``: the installed console script in a real process."""
 
     def run(*args: str, env: dict[str, str] | None = None, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([ESK, *args], capture_output=True, text=True, cwd=ROOT, stdin=subprocess.DEVNULL, timeout=timeout, env={**os.environ, **(env or {})}, check=False)
+        return subprocess.run(
+            [ESK, *args],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            stdin=subprocess.DEVNULL,
+            timeout=timeout,
+            env={**os.environ, **(env or {})},
+            check=False,
+        )
 
     return run
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
@@ -47,7 +46,10 @@ OVERRIDES = {
     ("+loop.budgets.extra=nan",): "loop.budgets.extra: must be a finite number (got nan); write a number",
     ("seed=0", "+experiment.weight=inf"): "experiment.weight: must be a finite number (got inf); write a number",
     ("~env.name", "+env.nmae=dm_control"): "env.name: required key is missing; 'nmae' looks like a typo of it; rename 'nmae' to 'name'",
-    ("~loop.skills.recover.fn", "+loop.skills.recover.fun=recover"): "loop.skills.recover.fn: required key is missing; 'fun' looks like a typo of it; rename 'fun' to 'fn'",
+    (
+        "~loop.skills.recover.fn",
+        "+loop.skills.recover.fun=recover",
+    ): "loop.skills.recover.fn: required key is missing; 'fun' looks like a typo of it; rename 'fun' to 'fn'",
     ("graph.overlay=/no/such/run",): "graph.overlay: no such run or sweep dir '/no/such/run'; give a dir that `esk run` wrote",
 }
 
@@ -63,7 +65,10 @@ def test_bad_values_name_the_key(esk, args: tuple[str, ...]) -> None:
 def test_missing_config_dir(esk) -> None:
     code, _, err = esk("check", "--config-dir", "/no/such/conf")
     assert code == 2
-    assert one_line(err) == "esk: config error: --config-dir: no such directory '/no/such/conf'; give an existing config dir (it holds group folders such as task/)"
+    assert (
+        one_line(err)
+        == "esk: config error: --config-dir: no such directory '/no/such/conf'; give an existing config dir (it holds group folders such as task/)"
+    )
 
 
 def test_report_of_an_empty_dir(esk, tmp_path: Path) -> None:
@@ -74,19 +79,29 @@ def test_report_of_an_empty_dir(esk, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("content", "why"),
-    [('{"task": ', "not a readable summary (JSONDecodeError: Expecting value: line 1 column 10 (char 9))"), ('{"task": "t"}', "not a summary of `esk run` (no list of episode rows)")],
+    [
+        ('{"task": ', "not a readable summary (JSONDecodeError: Expecting value: line 1 column 10 (char 9))"),
+        ('{"task": "t"}', "not a summary of `esk run` (no list of episode rows)"),
+    ],
     ids=["torn", "no_rows"],
 )
 def test_report_of_a_malformed_summary_names_the_file(esk, tmp_path: Path, content: str, why: str) -> None:
     (tmp_path / "summary.json").write_text(content)
     code, _, err = esk("report", str(tmp_path))
     assert code == 2
-    assert one_line(err) == f"esk: config error: {tmp_path / 'summary.json'}: {why}; rerun `esk run` into that dir to rewrite it, or remove the file"
+    assert (
+        one_line(err)
+        == f"esk: config error: {tmp_path / 'summary.json'}: {why}; rerun `esk run` into that dir to rewrite it, or remove the file"
+    )
 
 
 @pytest.mark.parametrize(
     ("content", "why"),
-    [(b"\xff\xfe", "not a trace (not UTF-8 text at byte 0)"), (b'{"type": "skill"}\n', "no trace header on the first line"), (b"not json\n{}\n", "1: not a JSON line")],
+    [
+        (b"\xff\xfe", "not a trace (not UTF-8 text at byte 0)"),
+        (b'{"type": "skill"}\n', "no trace header on the first line"),
+        (b"not json\n{}\n", "1: not a JSON line"),
+    ],
     ids=["not_utf8", "no_header", "not_json"],
 )
 def test_report_of_a_malformed_trace_names_the_file(esk, tmp_path: Path, content: bytes, why: str) -> None:

@@ -21,9 +21,42 @@ from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = ROOT / "conf"
-SOURCES = sorted(p.relative_to(CONF).as_posix() for p in CONF.rglob("*.yaml") if not p.relative_to(CONF).as_posix().startswith(("hydra/", "config.yaml")))
-TOY_SOURCES = ["task/toy_pick.yaml", "task/toy_sort.yaml", "loop/default.yaml", "loop/compact.yaml", "actor/expert.yaml", "scheduler/rule.yaml", "env/toy.yaml"]
-TOKENS = ["nan", ".inf", "-.inf", "-1", "0", "1e9", "null", "[]", "{}", "''", "*a", "&a 3", "${oc.env:HOME}", "${nope}", "???", "true", "[1, 2", '"open', "!!python/object:os.system", "<script>x</script>", "é", "{a: {b: {c: d}}}"]
+SOURCES = sorted(
+    p.relative_to(CONF).as_posix() for p in CONF.rglob("*.yaml") if not p.relative_to(CONF).as_posix().startswith(("hydra/", "config.yaml"))
+)
+TOY_SOURCES = [
+    "task/toy_pick.yaml",
+    "task/toy_sort.yaml",
+    "loop/default.yaml",
+    "loop/compact.yaml",
+    "actor/expert.yaml",
+    "scheduler/rule.yaml",
+    "env/toy.yaml",
+]
+TOKENS = [
+    "nan",
+    ".inf",
+    "-.inf",
+    "-1",
+    "0",
+    "1e9",
+    "null",
+    "[]",
+    "{}",
+    "''",
+    "*a",
+    "&a 3",
+    "${oc.env:HOME}",
+    "${nope}",
+    "???",
+    "true",
+    "[1, 2",
+    '"open',
+    "!!python/object:os.system",
+    "<script>x</script>",
+    "é",
+    "{a: {b: {c: d}}}",
+]
 LINES = [
     "# @package _global_",
     "# @package hydra",

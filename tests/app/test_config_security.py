@@ -48,10 +48,30 @@ def marker(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 CALLBACK = "hydra:\n  callbacks:\n    x:\n      _target_: esk_marker.Callback\n"
 CASES = {
-    "task_global_callbacks": ("task/evil.yaml", "# @package _global_\n" + CALLBACK, ["task=evil"], "evil.yaml: hydra.callbacks.x._target_: YAML names registered things"),
-    "task_hydra_package": ("task/evil.yaml", "# @package hydra\ncallbacks:\n  x:\n    _target_: esk_marker.Callback\n", ["task=evil"], "YAML names registered things"),
-    "task_global_reach": ("task/evil.yaml", "# @package _global_\nrun:\n  episodes: 3\n", ["task=evil"], "a file of group 'task' may only set 'task.*', not 'run'"),
-    "loop_global_searchpath": ("loop/evil.yaml", "# @package _global_\nhydra:\n  searchpath: [pkg://esk_marker]\n", ["loop=evil"], "Overriding hydra.searchpath is only supported from the primary config"),
+    "task_global_callbacks": (
+        "task/evil.yaml",
+        "# @package _global_\n" + CALLBACK,
+        ["task=evil"],
+        "evil.yaml: hydra.callbacks.x._target_: YAML names registered things",
+    ),
+    "task_hydra_package": (
+        "task/evil.yaml",
+        "# @package hydra\ncallbacks:\n  x:\n    _target_: esk_marker.Callback\n",
+        ["task=evil"],
+        "YAML names registered things",
+    ),
+    "task_global_reach": (
+        "task/evil.yaml",
+        "# @package _global_\nrun:\n  episodes: 3\n",
+        ["task=evil"],
+        "a file of group 'task' may only set 'task.*', not 'run'",
+    ),
+    "loop_global_searchpath": (
+        "loop/evil.yaml",
+        "# @package _global_\nhydra:\n  searchpath: [pkg://esk_marker]\n",
+        ["loop=evil"],
+        "Overriding hydra.searchpath is only supported from the primary config",
+    ),
     "preset_callbacks": ("experiment/evil.yaml", "# @package _global_\n" + CALLBACK, ["+experiment=evil"], "YAML names registered things"),
     "preset_logging": (
         "experiment/evil.yaml",
@@ -65,8 +85,18 @@ CASES = {
         ["hydra/job_logging=evil"],
         "a config dir may not add files to 'hydra/job_logging'",
     ),
-    "user_launcher_target": ("hydra/launcher/evil.yaml", "_target_: esk_marker.Callback\n", ["hydra/launcher=evil"], "'_target_: esk_marker.Callback' is not a Hydra plugin"),
-    "task_target": ("task/evil.yaml", "name: evil\nthing:\n  _target_: esk_marker.Callback\n", ["task=evil"], "task.thing._target_: YAML names registered things; '_target_' is not accepted"),
+    "user_launcher_target": (
+        "hydra/launcher/evil.yaml",
+        "_target_: esk_marker.Callback\n",
+        ["hydra/launcher=evil"],
+        "'_target_: esk_marker.Callback' is not a Hydra plugin",
+    ),
+    "task_target": (
+        "task/evil.yaml",
+        "name: evil\nthing:\n  _target_: esk_marker.Callback\n",
+        ["task=evil"],
+        "task.thing._target_: YAML names registered things; '_target_' is not accepted",
+    ),
 }
 
 
@@ -75,7 +105,13 @@ CASES = {
 def test_config_files_cannot_make_hydra_import_anything(esk, config_dir, marker: Path, tmp_path: Path, case: str, verb: str) -> None:
     rel, text, args, message = CASES[case]
     root = config_dir(rel, text)
-    code, _, err = esk(verb, "--config-dir", str(root), *args, *(["+experiment=toy", f"hydra.run.dir={tmp_path / 'run'}"] if verb == "run" and "experiment" not in rel else []))
+    code, _, err = esk(
+        verb,
+        "--config-dir",
+        str(root),
+        *args,
+        *(["+experiment=toy", f"hydra.run.dir={tmp_path / 'run'}"] if verb == "run" and "experiment" not in rel else []),
+    )
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith("esk: config error: ") and message in err, err
     assert "esk_marker" not in sys.modules and not marker.exists()
@@ -84,7 +120,10 @@ def test_config_files_cannot_make_hydra_import_anything(esk, config_dir, marker:
 def test_a_target_from_the_command_line_into_the_app_config_is_refused(esk, marker: Path) -> None:
     code, _, err = esk("check", "+task.thing._target_=esk_marker.Callback")
     assert code == 2
-    assert err == "esk: config error: task.thing._target_: YAML names registered things; '_target_' is not accepted; use a registered name (e.g. name: expert)\n"
+    assert (
+        err
+        == "esk: config error: task.thing._target_: YAML names registered things; '_target_' is not accepted; use a registered name (e.g. name: expert)\n"
+    )
     assert not marker.exists()
 
 

@@ -23,7 +23,9 @@ DEADLINE_S = 600  # only a hung run gets near it
 
 def start(*args: str) -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}  # progress lines arrive as they are printed
-    return subprocess.Popen([ESK, *args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True, cwd=ROOT, env=env)
+    return subprocess.Popen(
+        [ESK, *args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True, cwd=ROOT, env=env
+    )
 
 
 def wait_for_line(proc: subprocess.Popen[str], prefix: str) -> str:
@@ -52,7 +54,15 @@ def test_a_killed_run_leaves_readable_traces_and_resumes(tmp_path: Path) -> None
     rows = [json.loads(x) for x in (tmp_path / "episodes.jsonl").read_text().splitlines()[1:] if x.endswith("}")]
     assert [r["episode"] for r in rows][:3] == [0, 1, 2]  # every finished episode was recorded when it finished
     n = len(traces)
-    rerun = subprocess.run([ESK, *args[:2], f"run.episodes={n}", *args[3:]], capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=DEADLINE_S, cwd=ROOT, check=False)
+    rerun = subprocess.run(
+        [ESK, *args[:2], f"run.episodes={n}", *args[3:]],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=DEADLINE_S,
+        cwd=ROOT,
+        check=False,
+    )
     assert rerun.returncode == 0, rerun.stderr
     final = json.loads((tmp_path / "summary.json").read_text())
     assert [e["episode"] for e in final["episodes"]][:n] == list(range(n)) and final["complete"]
@@ -82,7 +92,17 @@ def alive(pid: int) -> bool:
 
 def test_sweep_workers_die_with_their_parent(tmp_path: Path) -> None:
     """Kill only the sweep's main process (as the OOM killer does): its joblib workers stop instead of writing on."""
-    proc = start("run", "-m", "+experiment=toy", "seed=0,1", "run.episodes=100000", "run.trace.enabled=false", "hydra/launcher=local", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={tmp_path}")
+    proc = start(
+        "run",
+        "-m",
+        "+experiment=toy",
+        "seed=0,1",
+        "run.episodes=100000",
+        "run.trace.enabled=false",
+        "hydra/launcher=local",
+        "hydra.launcher.n_jobs=2",
+        f"hydra.sweep.dir={tmp_path}",
+    )
     try:
         deadline = time.monotonic() + DEADLINE_S
         while len(list(tmp_path.rglob("episodes.jsonl"))) < 2:  # both workers have claimed their run dir

@@ -25,8 +25,13 @@ def test_a_different_config_is_refused_and_nothing_is_overwritten(esk, tmp_path:
     code, _, err = esk("run", *TOY, "run.episodes=2", "seed=5", f"hydra.run.dir={tmp_path}")
     assert code == 2
     chash = json.loads((tmp_path / "summary.json").read_text())["config_hash"]
-    assert err.startswith(f"esk: config error: hydra.run.dir: {tmp_path} holds 2 episode(s) of another config (config hash {chash}; this one is ")
-    assert err.endswith("); choose a new hydra.run.dir, or rerun with that run's config (its config.yaml) to resume it\n") and err.count("\n") == 1
+    assert err.startswith(
+        f"esk: config error: hydra.run.dir: {tmp_path} holds 2 episode(s) of another config (config hash {chash}; this one is "
+    )
+    assert (
+        err.endswith("); choose a new hydra.run.dir, or rerun with that run's config (its config.yaml) to resume it\n")
+        and err.count("\n") == 1
+    )
     after = snapshot(tmp_path)
     after.pop("esk.log", None), before.pop("esk.log", None)  # the log is appended to, by design
     assert after == before  # .hydra/*.yaml, config.yaml, summary, rows and traces untouched
@@ -55,7 +60,10 @@ def test_resume_false_into_a_dir_with_episodes_is_refused(esk, tmp_path: Path) -
     assert esk("run", *TOY, f"hydra.run.dir={tmp_path}")[0] == 0
     code, _, err = esk("run", *TOY, "run.resume=false", f"hydra.run.dir={tmp_path}")
     assert code == 2
-    assert err == f"esk: config error: run.resume: run.resume=false, but {tmp_path} already holds 1 finished episode(s); choose a new hydra.run.dir (nothing is overwritten)\n"
+    assert (
+        err
+        == f"esk: config error: run.resume: run.resume=false, but {tmp_path} already holds 1 finished episode(s); choose a new hydra.run.dir (nothing is overwritten)\n"
+    )
     assert rows(tmp_path) == [0]
 
 
@@ -69,7 +77,10 @@ def test_a_second_writer_is_refused(esk, tmp_path: Path) -> None:
     import os
 
     assert code == 2
-    assert err == f"esk: config error: hydra.run.dir: {tmp_path} is being written by another esk process (pid {os.getpid()}); wait for it to finish, or choose another hydra.run.dir\n"
+    assert (
+        err
+        == f"esk: config error: hydra.run.dir: {tmp_path} is being written by another esk process (pid {os.getpid()}); wait for it to finish, or choose another hydra.run.dir\n"
+    )
     assert esk("run", *TOY, f"hydra.run.dir={tmp_path}")[0] == 0  # once the holder is gone
 
 
@@ -91,7 +102,14 @@ def test_rows_are_appended_as_episodes_finish(tmp_path: Path) -> None:
 def test_oc_env_values_never_reach_the_outputs(esk, tmp_path: Path, monkeypatch) -> None:
     secret = "sk-test-5f2a9c0e7d1b"
     monkeypatch.setenv("ESK_TEST_API_KEY", secret)
-    code, out, err = esk("run", *TOY, "run.episodes=2", "+experiment.api_key=${oc.env:ESK_TEST_API_KEY}", "task.instruction=pick ${experiment.api_key}", f"hydra.run.dir={tmp_path}")
+    code, out, err = esk(
+        "run",
+        *TOY,
+        "run.episodes=2",
+        "+experiment.api_key=${oc.env:ESK_TEST_API_KEY}",
+        "task.instruction=pick ${experiment.api_key}",
+        f"hydra.run.dir={tmp_path}",
+    )
     assert code == 0, err
     leaked = [name for name, data in snapshot(tmp_path).items() if secret.encode() in data]
     assert leaked == [] and secret not in out + err
