@@ -19,14 +19,14 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from engine.compile.compiler import compile_loop  # noqa: E402
-from engine.app.config import compose, validate_config, validate_model  # noqa: E402
-from engine.runtime.loop import AgentLoop  # noqa: E402
-from engine.plugins import load_all  # noqa: E402
-from policies.schedulers import RuleScheduler  # noqa: E402
-from engine.spec.loop import LoopSpec  # noqa: E402
-from engine.testing.doubles import ToyEnv  # noqa: E402
-from engine.record.trace import TraceWriter  # noqa: E402
+from engine.app.config import compose, validate_config, validate_model
+from engine.compile.compiler import compile_loop
+from engine.plugins import load_all
+from engine.record.trace import TraceWriter
+from engine.runtime.loop import AgentLoop
+from engine.spec.loop import LoopSpec
+from engine.testing.doubles import ToyEnv
+from policies.schedulers import RuleScheduler
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
@@ -36,6 +36,8 @@ TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 def noop_loop(cfg: dict[str, Any]) -> dict[str, Any]:
     """The default loop with every skill replaced by a no-op; verify advances, recover retries."""
     loop = cfg["loop"]
+    for art in loop["artifacts"].values():
+        art["type"] = "any"  # no-op skills write placeholders
     for name, skill in loop["skills"].items():
         skill["fn"] = "noop"
         skill["params"] = {"horizon": 1} if skill.get("chunk") else {}

@@ -28,12 +28,10 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.app.config import compose, validate_config  # noqa: E402
-from engine.plugins import load_all  # noqa: E402
-from engine.app.runner import build_loop  # noqa: E402
-from engine.record.trace import TraceWriter  # noqa: E402
-
-
+from engine.app.config import compose, validate_config
+from engine.app.runner import build_loop
+from engine.plugins import load_all
+from engine.record.trace import TraceWriter
 
 
 class Recording:

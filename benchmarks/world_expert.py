@@ -25,13 +25,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.app.config import compose, validate_config  # noqa: E402
-from engine.runtime.events import ArtifactWritten, Event  # noqa: E402
-from engine.plugins import load_all  # noqa: E402
-from engine.app.runner import build_loop  # noqa: E402
-from envs.tasks import task_names  # noqa: E402
-
-
+from engine.app.config import compose, validate_config
+from engine.app.runner import build_loop
+from engine.plugins import load_all
+from engine.runtime.events import ArtifactWritten, Event
+from envs.tasks import task_names
 
 
 class ChunksPerVerb:

@@ -19,6 +19,7 @@ run:
   episodes: 1
   progress: null   # rich live display; null: only when stdout is a terminal
   resume: true     # a rerun in the same run dir skips episodes it already has
+  strict: false    # true: a skill's unmapped Python exception (TypeError, KeyError…) fails the run instead of becoming an infra failure
   trace:
     enabled: true
     values: true   # store artifact values (observations, chunks) for training, not only summaries

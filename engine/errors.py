@@ -101,3 +101,7 @@ class ChunkRejected(SkillFailure):
     def __init__(self, block_code: str, message: str = "", **evidence: Any) -> None:
         self.block_code = block_code
         super().__init__("chunk_rejected", message or block_code, block_code=block_code, **evidence)
+
+
+class ContractViolation(EskError):
+    """A skill read or wrote outside its contract, wrote a value of the wrong type, or skipped a postcondition."""

@@ -17,21 +17,21 @@ from typing import Any
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
-from dm_control import composer  # noqa: E402
-from dm_control.rl import control  # noqa: E402
+import numpy as np
+from dm_control import composer
+from dm_control.rl import control
 
-from engine.runtime.components import ActionSpec  # noqa: E402
-from engine.errors import InfraFailure  # noqa: E402
-from envs import predicates  # noqa: E402
-from envs.builtin import build_builtin  # noqa: E402
-from envs.perturb import perturb  # noqa: E402
-from envs.render import apply_render_quality, observation_settings  # noqa: E402
-from envs.scene import build_scene  # noqa: E402
-from envs.snapshot import Snapshotter  # noqa: E402
-from envs.task_spec import TaskSpec, task_entities, validate_task  # noqa: E402
-from envs.tasks import load_task  # noqa: E402
-from envs.world import Body, Region, WorldState  # noqa: E402
+from engine.errors import InfraFailure
+from engine.types import ActionSpec, Observation
+from envs import predicates
+from envs.builtin import build_builtin
+from envs.perturb import perturb
+from envs.render import apply_render_quality, observation_settings
+from envs.scene import build_scene
+from envs.snapshot import Snapshotter
+from envs.task_spec import TaskSpec, task_entities, validate_task
+from envs.tasks import load_task
+from envs.world import Body, Region, WorldState
 
 logger = logging.getLogger(__name__)
 logger.addHandler(logging.NullHandler())
@@ -113,13 +113,14 @@ class ManipulationEnv:
         self._initial = self._snap.bodies(self.physics)
         self._latched = set()
 
-    def observe(self) -> dict[str, np.ndarray]:
-        """Feature observations (copies), plus ``uint8`` camera images when built with ``vision=True``."""
+    def observe(self) -> Observation:
+        """Feature observations (copies), plus ``uint8`` camera images when built with ``vision=True``,
+        stamped with the env step."""
         obs = {key: np.array(value) for key, value in self._obs.items()}
         if self.vision:
             for camera in self.cameras:
                 obs[camera] = self.physics.render(self.image_size, self.image_size, camera_id=camera)
-        return obs
+        return Observation(self._steps, obs)
 
     def step(self, action: np.ndarray) -> None:
         """Apply one action; a diverged simulation raises ``InfraFailure("physics_diverged")``."""

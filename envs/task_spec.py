@@ -12,8 +12,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from engine.runtime.components import Subgoal
 from engine.errors import ConfigError, did_you_mean
+from engine.types import Subgoal
 from envs import predicates
 
 #: dm_control manipulation tasks this project wraps (feature observations; vision is a make_env option).

@@ -7,10 +7,10 @@ last subgoal redirects to ``finish``). Each registration declares the kinds it w
 
 from __future__ import annotations
 
-from engine.runtime.components import ActiveSubgoal, Plan
 from engine.errors import SkillFailure
 from engine.registry import EFFECTS
 from engine.runtime.skill_context import EffectContext
+from engine.types import ActiveSubgoal, Plan
 
 
 def _plan_and_active(ctx: EffectContext) -> tuple[Plan, ActiveSubgoal]:

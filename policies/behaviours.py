@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from engine.runtime.components import Subgoal
+from engine.types import Subgoal
 from policies import checks, clearance
 from policies import geometry as geo
 from policies.grasping import GRASP_CENTRE_Y, closure_for, grasp_pose, leaned

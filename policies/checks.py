@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from engine.runtime.components import Subgoal
+from engine.types import Subgoal
 from policies import geometry as geo
 from policies.grasping import GAP_PER_CLOSURE, OPEN_GAP, grasp_pose, rotation_error
 

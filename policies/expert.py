@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.runtime.components import ActRequest, Subgoal
+from engine.types import ActRequest, Subgoal
 from policies import geometry as geo
 from policies.behaviours import BEHAVIOURS, CLOSE, GRIP, SQUEEZE, Motion, nudge_away
 from policies.grasping import GAP_PER_CLOSURE, MIN_CLEARANCE, OPEN_GAP

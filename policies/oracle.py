@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.runtime.components import Verdict, VerifyRequest
+from engine.types import Verdict, VerifyRequest
 from policies import checks
 from policies import geometry as geo
 

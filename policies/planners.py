@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from engine.runtime.components import Subgoal
+from engine.types import Subgoal
 
 
 class TemplatePlanner:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from engine.runtime.components import Subgoal, Verdict, VerifyRequest
+from engine.types import Subgoal, Verdict, VerifyRequest
 
 
 class ScheduleVerifier:

@@ -15,8 +15,8 @@ from typing import Any, Protocol
 from pydantic import BaseModel, ConfigDict, Field
 
 from engine.compile.compiled import CompiledLoop
-from engine.runtime.decisions import AdvanceStage, Decision, FinishRun, RunSkill, decision_from_dict
 from engine.registry import SCHEDULERS
+from engine.runtime.decisions import AdvanceStage, Decision, FinishRun, RunSkill, decision_from_dict
 
 
 class Scheduler(Protocol):

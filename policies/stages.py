@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from engine.runtime.components import Subgoal
+from engine.types import Subgoal
 from policies import checks
 from policies import geometry as geo
 

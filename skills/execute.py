@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from engine.runtime.components import ActiveSubgoal, ActRequest, Observation
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
+from engine.types import ActiveSubgoal, Observation
 
 
 @SKILLS.register("execute_chunk")
@@ -17,13 +17,15 @@ def execute_chunk(ctx: SkillContext) -> None:
     obs: Observation = ctx.read("observation")
     plan = ctx.read("plan")
     horizon = int(ctx.params.get("horizon") or getattr(ctx.actor, "horizon", 16))
-    request = ActRequest(
+    request = ctx.request(
         instruction=ctx.instruction,
         subgoal=None if ctx.params.get("conditioning", "subgoal") == "task" else active.subgoal,
         observation=obs.data,
         horizon=horizon,
         world=ctx.env.world() if getattr(ctx.actor, "needs_world", False) else None,
         plan=tuple(plan.subgoals) if plan is not None else (),
+        subgoal_index=active.index,
+        chunks_on_subgoal=ctx.chunks_on_subgoal,
     )
-    actions = ctx.actor.act(request)
-    ctx.write("execution_report", ctx.act(actions))
+    reply = ctx.actor.act(request)
+    ctx.write("execution_report", ctx.act(reply, request))

@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from engine.runtime.components import Observation, Subgoal
 from engine.errors import SkillFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
+from engine.types import Observation, Subgoal
 
 
 @SKILLS.register("capture_observation")

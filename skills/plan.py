@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from engine.runtime.components import ActiveSubgoal, Plan
 from engine.errors import SkillFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
+from engine.types import ActiveSubgoal, Plan
 
 
 @SKILLS.register("build_plan")

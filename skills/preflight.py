@@ -2,28 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from engine.runtime.components import ActiveSubgoal, Observation
 from engine.errors import InfraFailure, SkillFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
-
-
-@dataclass(frozen=True)
-class Readiness:
-    """The preflight report: every check by name, and whether all passed."""
-
-    passed: bool
-    checks: dict[str, bool] = field(default_factory=dict)
-    failed: str | None = None
-
-    def summary(self) -> dict[str, object]:
-        """Compact form."""
-        return {"passed": self.passed, "failed": self.failed}
-
+from engine.types import ActiveSubgoal, Observation, Readiness
 
 #: Failure code for each check, in the order they are reported.
 _CODES = {

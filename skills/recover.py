@@ -2,28 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from engine.runtime.components import ActiveSubgoal, Plan
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext, SkillResult
+from engine.types import ActiveSubgoal, Plan, Recovery
 
 #: Strategies, each taken through the loop route of the same name.
 STRATEGIES = ("retry", "regrasp", "replan", "reobserve", "skip", "abort")
-
-
-@dataclass(frozen=True)
-class Recovery:
-    """What recovery decided: the strategy, the failure it answers, and subgoals to insert."""
-
-    strategy: str
-    code: str
-    insert: tuple[str, ...] = ()
-    source: str = ""
-
-    def summary(self) -> dict[str, object]:
-        """Compact form."""
-        return {"strategy": self.strategy, "code": self.code, "insert": list(self.insert)}
 
 
 @SKILLS.register("recover")

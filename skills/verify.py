@@ -2,30 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
-from engine.runtime.components import ActiveSubgoal, Observation, VerifyRequest
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext, SkillResult
-
-
-@dataclass(frozen=True)
-class Verification:
-    """The verifier's judgement of one subgoal after one chunk."""
-
-    route: str
-    done: bool
-    subgoal_index: int
-    chunks_on_subgoal: int
-    subgoal: str = ""
-    failure: str | None = None
-    evidence: dict[str, Any] = field(default_factory=dict)
-
-    def summary(self) -> dict[str, Any]:
-        """Compact form (the route is what the loop acts on)."""
-        return {"route": self.route, "done": self.done, "subgoal": self.subgoal_index, "text": self.subgoal, "chunks": self.chunks_on_subgoal, "failure": self.failure}
+from engine.types import ActiveSubgoal, Observation, Verification, VerifyRequest
 
 
 @SKILLS.register("verify_progress")

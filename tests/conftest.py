@@ -10,7 +10,7 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine.plugins import load_all  # noqa: E402
+from engine.plugins import load_all
 
 load_all()
 
@@ -21,6 +21,9 @@ def compose(overrides: list[str] | None = None) -> dict[str, Any]:
     """The resolved config dict for ``overrides``, composed exactly as ``esk`` composes it."""
     from engine.app.config import compose as compose_config
 
+    overrides = list(overrides or [])
+    if not any(o.startswith(("run.strict=", "+run.strict=")) for o in overrides):
+        overrides.append("run.strict=true")  # the suite fails on a skill's unmapped exception
     return compose_config(overrides)
 
 

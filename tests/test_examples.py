@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from engine.registry import SKILLS
 from engine.record.trace import read_trace
+from engine.registry import SKILLS
 from tests.engine.test_cli import esk
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -44,6 +44,7 @@ def test_broken_example_is_refused_with_one_line() -> None:
     code, out, err = esk("check", "--config-dir", str(EXAMPLES / "broken" / "configs"), "loop=broken_loop")
     assert code == 2 and out == ""
     assert err == (
-        "esk: config error: loop.phases.execute.skills[1]: skill 'verify_progress' is declared for phase verify, not 'execute'; "
-        "move it to loop.phases.verify.skills, or add 'execute' to loop.skills.verify_progress.phase\n"
+        "esk: config error: loop.skills.execute_chunk.reads[3]: skill 'execute_chunk' in phase 'execute' reads 'verification', "
+        "which no skill can have produced on some path into 'execute' (it is written only in verify); "
+        "move the read to loop.skills.execute_chunk.optional, or produce 'verification' in 'execute' or in every phase before it\n"
     )

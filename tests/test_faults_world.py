@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked
 from engine.app.runner import build_loop
+from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked
 from tests.conftest import validated
 
 

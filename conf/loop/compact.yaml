@@ -5,32 +5,30 @@ name: compact
 start: sense
 
 artifacts:
-  observation:      {volatile: true}
-  grounding:        {depends_on: [observation]}
-  world_state:      {depends_on: [observation, grounding]}
-  plan:             {}
-  subgoal:          {depends_on: [plan]}
-  readiness:        {depends_on: [subgoal, observation]}
-  action_chunk:     {depends_on: [subgoal, observation]}
-  execution_report: {depends_on: [action_chunk]}
-  verification:     {depends_on: [execution_report, observation]}
-  failure:          {}
-  recovery:         {depends_on: [failure]}
+  observation:      {type: observation, volatile: true}
+  grounding:        {type: mapping, depends_on: [observation]}
+  world_state:      {type: mapping, depends_on: [observation, grounding]}
+  plan:             {type: plan}
+  subgoal:          {type: subgoal, depends_on: [plan]}
+  readiness:        {type: readiness, depends_on: [subgoal, observation]}
+  action_chunk:     {type: action_chunk, depends_on: [subgoal, observation]}
+  execution_report: {type: execution_report, depends_on: [action_chunk]}
+  verification:     {type: verification, depends_on: [execution_report, observation]}
+  failure:          {type: failure}
+  recovery:         {type: recovery, depends_on: [failure]}
 
 skills:
-  capture_observation: {phase: [sense, check], fn: capture_observation, writes: [observation]}
-  ground_objects:      {phase: sense, fn: ground_objects, reads: [observation], writes: [grounding], failures: {grounding_failed: {route: abort}}}
-  update_world_state:  {phase: sense, fn: update_world_state, reads: [observation, grounding], optional: [world_state], writes: [world_state]}
-  build_plan:          {phase: plan, fn: build_plan, optional: [observation], writes: [plan], failures: {empty_plan: {route: abort}}}
-  select_subgoal:      {phase: plan, fn: select_subgoal, reads: [plan], writes: [subgoal], requires: [{has_pending_subgoal: {}}]}
+  capture_observation: {fn: capture_observation, writes: [observation]}
+  ground_objects:      {fn: ground_objects, reads: [observation], writes: [grounding], failures: {grounding_failed: {route: abort}}}
+  update_world_state:  {fn: update_world_state, reads: [observation, grounding], optional: [world_state], writes: [world_state]}
+  build_plan:          {fn: build_plan, optional: [observation], writes: [plan], failures: {empty_plan: {route: abort}}}
+  select_subgoal:      {fn: select_subgoal, reads: [plan], writes: [subgoal], requires: [{has_pending_subgoal: {}}]}
   check_readiness:
-    phase: act
     fn: check_readiness
     reads: [subgoal, observation]
     writes: [readiness]
     failures: {actor_unavailable: {infra: true, route: recover}, subgoal_unknown: {route: abort}}
   execute_chunk:
-    phase: act
     fn: execute_chunk
     reads: [subgoal, observation, readiness]
     optional: [plan]
@@ -42,14 +40,12 @@ skills:
       physics_diverged: {infra: true, route: abort}
       skill_exception: {infra: true, route: recover}
   verify_progress:
-    phase: check
     fn: verify_progress
     reads: [subgoal, observation, {execution_report: {fresh: false}}]
     optional: [plan]
     writes: [verification]
     routes: [advance, continue, recover, finish]
   recover:
-    phase: recover
     fn: recover
     reads: [plan, subgoal, failure]
     writes: [recovery]
@@ -74,3 +70,9 @@ routes:
 
 finish: {from: [check, recover]}
 budgets: {steps: 800, chunks_per_subgoal: 6, recoveries: 4}
+roles:                               # which names above play the roles the generic runtime knows about
+  plan: plan                         # progress (subgoals done) is read from this artifact's statuses
+  subgoal: subgoal                   # the chunk budget counts chunks per version of this artifact
+  failure: failure                   # the runtime writes every failure here (recovery depends on it)
+  chunk_budget: chunks_per_subgoal   # the budget that counts chunks, not route uses
+  recovery_phase: recover            # entries of this phase count as recoveries

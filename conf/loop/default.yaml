@@ -7,26 +7,24 @@ name: default
 start: observe
 
 artifacts:
-  observation:      {volatile: true, doc: "sensor reading stamped with its env step; stale once a chunk runs"}
-  grounding:        {depends_on: [observation], doc: "plan names bound to scene entities"}
-  world_state:      {depends_on: [observation, grounding], doc: "grounded entities' features, and what was first seen"}
-  plan:             {doc: "ordered subgoals with statuses"}
-  subgoal:          {depends_on: [plan], doc: "the active subgoal"}
-  readiness:        {depends_on: [subgoal, observation], doc: "preflight report"}
-  action_chunk:     {depends_on: [subgoal, observation], doc: "a bounded command sequence, checked by R_act"}
-  execution_report: {depends_on: [action_chunk], doc: "what executing the chunk did"}
-  verification:     {depends_on: [execution_report, observation], doc: "the verifier's judgement and route"}
-  failure:          {doc: "the latest failure evidence (the runtime writes every failure here)"}
-  recovery:         {depends_on: [failure], doc: "the strategy recovery chose for that failure"}
+  observation:      {type: observation, volatile: true, doc: "sensor reading stamped with its env step; stale once a chunk runs"}
+  grounding:        {type: mapping, depends_on: [observation], doc: "plan names bound to scene entities"}
+  world_state:      {type: mapping, depends_on: [observation, grounding], doc: "grounded entities' features, and what was first seen"}
+  plan:             {type: plan, doc: "ordered subgoals with statuses"}
+  subgoal:          {type: subgoal, depends_on: [plan], doc: "the active subgoal"}
+  readiness:        {type: readiness, depends_on: [subgoal, observation], doc: "preflight report"}
+  action_chunk:     {type: action_chunk, depends_on: [subgoal, observation], doc: "a bounded command sequence, checked by R_act"}
+  execution_report: {type: execution_report, depends_on: [action_chunk], doc: "what executing the chunk did"}
+  verification:     {type: verification, depends_on: [execution_report, observation], doc: "the verifier's judgement and route"}
+  failure:          {type: failure, doc: "the latest failure evidence (the runtime writes every failure here)"}
+  recovery:         {type: recovery, depends_on: [failure], doc: "the strategy recovery chose for that failure"}
 
 skills:
   capture_observation:
-    phase: [observe, preflight, verify]
     fn: capture_observation
     doc: read every sensor now
     writes: [observation]
   ground_objects:
-    phase: observe
     fn: ground_objects
     doc: bind every name the plan mentions to a scene entity
     reads: [observation]
@@ -34,13 +32,11 @@ skills:
     failures:
       grounding_failed: {route: abort, doc: "the scene lacks an entity the task names"}
   update_world_state:
-    phase: observe
     fn: update_world_state
     reads: [observation, grounding]
     optional: [world_state]
     writes: [world_state]
   build_plan:
-    phase: plan
     fn: build_plan
     optional: [observation]
     writes: [plan]
@@ -48,13 +44,11 @@ skills:
       planner_unavailable: {infra: true, route: abort}
       empty_plan: {route: abort}
   select_subgoal:
-    phase: plan
     fn: select_subgoal
     reads: [plan]
     writes: [subgoal]
     requires: [{has_pending_subgoal: {}}]
   check_readiness:
-    phase: preflight
     fn: check_readiness
     doc: robot state, subgoal grounded, time left, actor available
     reads: [subgoal, observation]
@@ -65,7 +59,6 @@ skills:
       time_exhausted: {doc: "the episode's time is up; the loop ends by itself"}
       robot_state_invalid: {route: reobserve}
   execute_chunk:
-    phase: execute
     fn: execute_chunk
     doc: one bounded chunk from the actor, validated by R_act before the simulator sees it
     reads: [subgoal, observation, readiness]
@@ -80,7 +73,6 @@ skills:
       physics_diverged: {infra: true, route: abort}
       skill_exception: {infra: true, route: recover, doc: "the actor (or the skill) crashed"}
   verify_progress:
-    phase: verify
     fn: verify_progress
     doc: judge the active subgoal from evidence captured after the chunk
     reads: [subgoal, observation, {execution_report: {fresh: false}}]
@@ -91,7 +83,6 @@ skills:
       verifier_unavailable: {infra: true, route: recover}
       skill_exception: {infra: true, route: recover, doc: "the verifier (or the skill) crashed"}
   recover:
-    phase: recover
     fn: recover
     doc: failure code -> strategy -> re-entry route
     reads: [plan, subgoal, failure]
@@ -131,3 +122,9 @@ routes:                              # verifier and recovery outcomes -> where t
 finish: {from: all}                  # G_finish: the paper's gate accepts FinishRun in every phase
 budgets: {steps: 800, chunks_per_subgoal: 6, recoveries: 4, replans: 2, reobserves: 3}
 context: {history: 12, errors: 3}
+roles:                               # which names above play the roles the generic runtime knows about
+  plan: plan                         # progress (subgoals done) is read from this artifact's statuses
+  subgoal: subgoal                   # the chunk budget counts chunks per version of this artifact
+  failure: failure                   # the runtime writes every failure here (recovery depends on it)
+  chunk_budget: chunks_per_subgoal   # the budget that counts chunks, not route uses
+  recovery_phase: recover            # entries of this phase count as recoveries

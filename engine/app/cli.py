@@ -19,8 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from engine.app.config import Validated, validate_config
-from engine.errors import EskError, did_you_mean
 from engine.app.hydra_errors import EXIT_CONFIG, die, install
+from engine.errors import EskError, did_you_mean
 from engine.plugins import load_all
 
 CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}

@@ -17,8 +17,8 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 from engine.compile.compiled import CompiledLoop
 from engine.compile.compiler import compile_loop
 from engine.errors import ConfigError, did_you_mean
-from engine.runtime.faults import FaultSpec
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
+from engine.runtime.faults import FaultSpec
 from engine.spec.loop import LoopSpec, Strict
 
 M = TypeVar("M", bound=BaseModel)
@@ -49,6 +49,7 @@ class RunSpec(Strict):
     episodes: PositiveInt = 1
     progress: bool | None = Field(None, description="rich progress display; default: when stdout is a terminal")
     resume: bool = Field(True, description="skip episodes a previous run in the same dir completed")
+    strict: bool = Field(False, description="re-raise a skill's exception that its contract does not map (bugs fail loudly; on in the test suite)")
     trace: TraceSpec = TraceSpec()
 
 
@@ -212,10 +213,7 @@ def _walk(loc: tuple[Any, ...], data: Any) -> tuple[list[Any], Any]:
     node = data
     for i, part in enumerate(loc):
         last = i == len(loc) - 1
-        if isinstance(node, Mapping) and part in node:
-            node = node[part]
-            parts.append(part)
-        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+        if isinstance(node, Mapping) and part in node or isinstance(node, list) and isinstance(part, int) and part < len(node):
             node = node[part]
             parts.append(part)
         elif last and isinstance(node, Mapping):

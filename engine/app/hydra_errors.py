@@ -85,7 +85,7 @@ def run_and_report(func: Any) -> Any:
         raise
     except KeyboardInterrupt:
         die(130, "esk: interrupted")
-    except Exception as ex:  # noqa: BLE001 - this is the CLI's last line of defence
+    except Exception as ex:
         if os.environ.get("ESK_DEBUG") or os.environ.get("HYDRA_FULL_ERROR"):
             raise
         if isinstance(ex, ConfigError):

@@ -37,7 +37,7 @@ class RunProgress:
         self.progress.start()
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.progress.stop()
 
     def on_event(self, ev: Event) -> None:

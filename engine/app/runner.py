@@ -17,16 +17,18 @@ import json
 import logging
 import os
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from engine.app.config import Validated
-from engine.runtime.faults import FaultInjector
-from engine.runtime.loop import AgentLoop, EpisodeResult
-from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
 from engine.record.trace import TraceWriter
+from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
+from engine.runtime.faults import FaultInjector, with_faults
+from engine.runtime.loop import AgentLoop, EpisodeResult
+from engine.runtime.wrappers import Timed, TimedEnv
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -62,14 +64,22 @@ def build_components(v: Validated) -> Components:
         actor=_make(ACTORS, v, "actor", env),
         verifier=_make(VERIFIERS, v, "verifier", env),
         planner=_make(PLANNERS, v, "planner", env),
-        faults=FaultInjector(list(v.app.faults), v.app.seed) if v.app.faults else None,
+        faults=None,
     )
 
 
 def build_loop(v: Validated, observers: Iterable[Any] = ()) -> tuple[AgentLoop, Components]:
-    """An AgentLoop wired to freshly built components."""
+    """An AgentLoop wired to freshly built components, wrapped for fault injection and timing."""
     c = build_components(v)
-    loop = AgentLoop(v.compiled, c.env, c.scheduler, actor=c.actor, verifier=c.verifier, planner=c.planner, faults=c.faults, observers=list(observers))
+    actor, env = c.actor, c.env
+    action_spec = getattr(actor, "action_spec", None) or env.action_spec
+    if v.app.faults:
+        actor, env, c.faults = with_faults(actor, env, list(v.app.faults), v.app.seed)
+    timers: Counter[str] = Counter()
+    timed = {k: Timed(x, timers, k) if x is not None else None for k, x in (("actor", actor), ("verifier", c.verifier), ("planner", c.planner))}
+    loop = AgentLoop(v.compiled, TimedEnv(env, timers, "env"), c.scheduler, observers=list(observers), strict=v.app.run.strict, timers=timers, action_spec=action_spec, **timed)
+    if c.faults is not None:
+        c.faults.on_fire = loop.note_fault
     return loop, c
 
 

@@ -14,7 +14,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from engine.runtime.artifacts import ArtifactDag
-from engine.spec.loop import LoopSpec, SkillSpec
+from engine.spec.loop import LoopSpec, RolesSpec, SkillSpec
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +48,7 @@ class CompiledSkill:
     routes: frozenset[str]
     max_horizon: int | None
     chunk_artifact: str | None
+    readable: frozenset[str] = frozenset()  # reads, optional reads and writes: what the skill may read
 
     @property
     def physical(self) -> bool:
@@ -107,9 +108,12 @@ class CompiledLoop:
     dag: ArtifactDag
     budgets: Mapping[str, int]
     finish_requires: tuple[Check, ...]
+    roles: RolesSpec = RolesSpec()
+    value_types: Mapping[str, Any] = field(default_factory=dict)  # kind -> class (or tuple), only checked kinds
+    dispatch: Mapping[tuple[str, str], str] = field(default_factory=dict)  # (phase, trigger) -> destination
 
     def __post_init__(self) -> None:
-        for name in ("phases", "skills", "routes", "budgets"):
+        for name in ("phases", "skills", "routes", "budgets", "value_types", "dispatch"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
 
     @property
@@ -169,6 +173,8 @@ class CompiledLoop:
                 for n, r in sorted(self.routes.items())
             },
             "invalidation": {k: list(v) for k, v in sorted(self.dag.dependents.items())},
+            "types": {k: a.type for k, a in sorted(self.spec.artifacts.items())},
+            "roles": self.roles.model_dump(),
             "volatile": sorted(self.dag.volatile),
             "budgets": dict(sorted(self.budgets.items())),
         }

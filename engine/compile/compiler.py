@@ -14,12 +14,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from engine.runtime.artifacts import ArtifactDag
 from engine.compile.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
 from engine.errors import ConfigError, unknown_name
 from engine.registry import EFFECTS, PREDICATES, SKILLS
+from engine.runtime.artifacts import ArtifactDag
 from engine.spec.loop import AUTO, FINISH, TERMINALS, LoopSpec, PayloadField, Requirement, SkillSpec
-from engine.runtime.state import FAILURE
+from engine.types import VALUE_TYPES
 
 _PY_TYPES = {"int": int, "float": float, "str": str, "bool": bool}
 
@@ -34,7 +34,10 @@ def compile_loop(spec: LoopSpec, path: str = "loop") -> CompiledLoop:
     _known(start, order, f"{path}.start", "phase")
     if "steps" not in spec.budgets:
         raise ConfigError(f"{path}.budgets", "no 'steps' budget", hint="add budgets.steps: the decisions allowed per episode")
+    _check_roles(spec, path)
+    value_types = _value_types(spec, path)
     routes = {n: _compile_route(spec, n, f"{path}.routes.{n}") for n in spec.routes}
+    _check_phase_skills(spec, path)
     skills = {n: _compile_skill(spec, n, s, f"{path}.skills.{n}") for n, s in spec.skills.items()}
     finish_from = order if spec.finish.from_ == "all" else tuple(_as_list(spec.finish.from_))
     for i, p in enumerate(finish_from):
@@ -45,7 +48,41 @@ def compile_loop(spec: LoopSpec, path: str = "loop") -> CompiledLoop:
     edges = _edges(spec, phases, skills, routes)
     _check_reachable(start, order, edges, path)
     _check_bounded(edges, path)
-    return CompiledLoop(spec, order, start, phases, skills, routes, edges, dag, dict(spec.budgets), finish_requires)
+    _check_producer_order(spec, start, phases, skills, routes, edges, path)
+    dispatch = {(e.source, e.trigger): e.dest for e in edges}
+    return CompiledLoop(spec, order, start, phases, skills, routes, edges, dag, dict(spec.budgets), finish_requires, spec.roles, value_types, dispatch)
+
+
+# ---------------------------------------------------------------- roles and value types
+
+
+def _check_roles(spec: LoopSpec, path: str) -> None:
+    """Each role names a declared artifact kind, budget or phase."""
+    roles = spec.roles
+    for role in ("plan", "subgoal", "failure"):
+        kind = getattr(roles, role)
+        if kind is not None:
+            _known(kind, spec.artifacts, f"{path}.roles.{role}", "artifact kind")
+    if roles.chunk_budget is not None:
+        _known(roles.chunk_budget, spec.budgets, f"{path}.roles.chunk_budget", "budget")
+    if roles.recovery_phase is not None:
+        _known(roles.recovery_phase, spec.phases, f"{path}.roles.recovery_phase", "phase")
+
+
+def _value_types(spec: LoopSpec, path: str) -> dict[str, Any]:
+    """kind -> the class its writes must be instances of (kinds typed ``any`` are left out)."""
+    out: dict[str, Any] = {}
+    for kind, art in spec.artifacts.items():
+        _known(art.type, VALUE_TYPES, f"{path}.artifacts.{kind}.type", "value type")
+        if VALUE_TYPES[art.type] is not None:
+            out[kind] = VALUE_TYPES[art.type]
+    return out
+
+
+def _check_phase_skills(spec: LoopSpec, path: str) -> None:
+    for pname, phase in spec.phases.items():
+        for i, skill_name in enumerate(phase.skills):
+            _known(skill_name, spec.skills, f"{path}.phases.{pname}.skills[{i}]", "skill")
 
 
 # ---------------------------------------------------------------- artifacts
@@ -152,8 +189,6 @@ def _compile_route(spec: LoopSpec, name: str, path: str) -> CompiledRoute:
 
 def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> CompiledSkill:
     fn = SKILLS.get(skill.fn, f"{path}.fn")
-    for i, phase in enumerate(skill.phases):
-        _known(phase, spec.phases, f"{path}.phase" + (f"[{i}]" if isinstance(skill.phase, list) else ""), "phase")
     reads = tuple(skill.read_kinds())
     for i, (kind, _) in enumerate(reads):
         _known(kind, spec.artifacts, f"{path}.reads[{i}]", "artifact kind")
@@ -176,7 +211,7 @@ def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> Co
         name=name,
         spec=skill,
         fn=fn,
-        phases=skill.phases,
+        phases=tuple(p for p, ph in spec.phases.items() if name in ph.skills),
         reads=reads,
         optional=tuple(skill.optional),
         writes=frozenset(skill.writes),
@@ -186,6 +221,7 @@ def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> Co
         routes=frozenset(skill.routes),
         max_horizon=skill.chunk.max_horizon if skill.chunk else None,
         chunk_artifact=skill.chunk.artifact if skill.chunk else None,
+        readable=frozenset(k for k, _ in reads) | frozenset(skill.optional) | frozenset(skill.writes),
     )
 
 
@@ -217,16 +253,6 @@ def _check_default(f: PayloadField, path: str) -> None:
 
 def _compile_phase(spec: LoopSpec, name: str, order: tuple[str, ...], skills: Mapping[str, CompiledSkill], finish: bool, path: str) -> CompiledPhase:
     phase = spec.phases[name]
-    for i, skill_name in enumerate(phase.skills):
-        _known(skill_name, spec.skills, f"{path}.skills[{i}]", "skill")
-        declared = skills[skill_name].phases
-        if name not in declared:
-            raise ConfigError(
-                f"{path}.skills[{i}]",
-                f"skill '{skill_name}' is declared for phase {', '.join(declared)}, not '{name}'",
-                value=skill_name,
-                hint=f"move it to loop.phases.{declared[0]}.skills, or add '{name}' to loop.skills.{skill_name}.phase",
-            )
     exit_checks = tuple(_check(r, spec, f"{path}.exit[{i}]") for i, r in enumerate(phase.exit))
     nxt = phase.next
     if nxt == AUTO:
@@ -238,7 +264,7 @@ def _compile_phase(spec: LoopSpec, name: str, order: tuple[str, ...], skills: Ma
 
 
 def _check_producers(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill], path: str) -> None:
-    produced: set[str] = {FAILURE} & set(spec.artifacts)  # the runtime writes failure evidence itself
+    produced: set[str] = {spec.roles.failure} & set(spec.artifacts)  # the runtime writes failure evidence itself
     for p in phases.values():
         for s in p.skills:
             produced |= skills[s].writes
@@ -342,3 +368,51 @@ def _check_bounded(edges: tuple[Edge, ...], path: str) -> None:
             f"the loop path {' -> '.join(cycle)} is bounded by no budget (unbounded transitions: {', '.join(triggers)})",
             hint="give a route on that path a budget (loop.routes.NAME.budget) or break the cycle",
         )
+
+
+def _check_producer_order(
+    spec: LoopSpec,
+    start: str,
+    phases: Mapping[str, CompiledPhase],
+    skills: Mapping[str, CompiledSkill],
+    routes: Mapping[str, CompiledRoute],
+    edges: tuple[Edge, ...],
+    path: str,
+) -> None:
+    """Refuse a read that, on some path into its phase, no skill can have produced yet.
+
+    Must-analysis over the phase graph: what is *available* on entering a phase is what every path into it
+    may have written (a phase's skills may all have run before it is left; a route's effect writes on the
+    way). A skill's required reads must be available on entry or written in its own phase. Such a read would
+    otherwise leave the skill never admissible on that path, and the run would end "stuck".
+    """
+    everything = set(spec.artifacts)
+    base = {spec.roles.failure} & everything  # written by the runtime whenever a failure is recorded
+    writes = {p: set().union(*(skills[s].writes for s in ph.skills)) if ph.skills else set() for p, ph in phases.items()}
+    incoming: dict[str, list[tuple[str, frozenset[str]]]] = {p: [] for p in phases}
+    for e in edges:
+        if e.dest in incoming:
+            route = routes.get(e.trigger.removeprefix("route_")) if e.trigger.startswith("route_") else None
+            incoming[e.dest].append((e.source, route.effect_writes if route else frozenset()))
+    avail = {p: set(everything) for p in phases}
+    avail[start] = set(base)
+    changed = True
+    while changed:
+        changed = False
+        for p in phases:
+            sets = [avail[src] | writes[src] | eff for src, eff in incoming[p]]
+            new = set(base) if p == start else set(base) | (set.intersection(*sets) if sets else set())
+            if new != avail[p]:
+                avail[p], changed = new, True
+    for pname, phase in phases.items():
+        here = avail[pname] | writes[pname]
+        for sname in phase.skills:
+            for i, (kind, _) in enumerate(skills[sname].reads):
+                if kind not in here:
+                    producers = sorted(p for p in phases if kind in writes[p])
+                    raise ConfigError(
+                        f"{path}.skills.{sname}.reads[{i}]",
+                        f"skill '{sname}' in phase '{pname}' reads '{kind}', which no skill can have produced on some path into '{pname}' "
+                        f"(it is written only in {', '.join(producers) or 'no phase'})",
+                        hint=f"move the read to loop.skills.{sname}.optional, or produce '{kind}' in '{pname}' or in every phase before it",
+                    )

@@ -15,7 +15,6 @@ from transitions import Machine
 from engine.compile.compiled import CompiledLoop
 from engine.errors import EskError
 
-
 # transitions logs every state change at INFO; under Hydra's job logging that floods run logs.
 logging.getLogger("transitions").setLevel(logging.WARNING)
 

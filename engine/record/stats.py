@@ -21,7 +21,8 @@ from engine.runtime.events import (
 class EpisodeStats:
     """Counts decisions, blocks by code, chunks, failures (agent vs infra), routes, transitions, verdicts."""
 
-    def __init__(self) -> None:
+    def __init__(self, recovery_phase: str | None = "recover") -> None:
+        self.recovery_phase = recovery_phase  # the loop's ``roles.recovery_phase``
         self.decisions = 0
         self.blocked: Counter[str] = Counter()
         self.chunks = 0
@@ -71,7 +72,7 @@ class EpisodeStats:
             "blocked": sum(self.blocked.values()),
             "blocked_by_code": dict(self.blocked),
             "chunks": self.chunks,
-            "recoveries": self.phase_entries.get("recover", 0),
+            "recoveries": self.phase_entries.get(self.recovery_phase, 0) if self.recovery_phase else 0,
             "infra_failures": sum(self.infra.values()),
             "infra_by_code": dict(self.infra),
             "agent_failures": sum(self.failures.values()),

@@ -17,8 +17,8 @@ from typing import IO, Any
 import numpy as np
 
 from engine.errors import EskError
-from engine.runtime.events import SCHEMA_VERSION, ArtifactWritten, EpisodeStart, Event, event_from_dict
 from engine.record.values import decode, encode
+from engine.runtime.events import SCHEMA_VERSION, ArtifactWritten, EpisodeStart, Event, event_from_dict
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())

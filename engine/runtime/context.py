@@ -14,8 +14,8 @@ from collections import Counter, deque
 from collections.abc import Iterator
 from typing import Any
 
-from engine.runtime.artifacts import Artifact, ArtifactStore
 from engine.compile.compiled import CompiledLoop
+from engine.runtime.artifacts import Artifact, ArtifactStore
 from engine.runtime.events import (
     ArtifactDiscarded,
     ArtifactWritten,
@@ -28,7 +28,6 @@ from engine.runtime.events import (
     PhaseChanged,
     SkillRan,
 )
-from engine.runtime.state import CHUNKS_PER_SUBGOAL, PLAN, SUBGOAL
 
 
 class ContextBuilder:
@@ -36,6 +35,8 @@ class ContextBuilder:
 
     def __init__(self, compiled: CompiledLoop, instruction: str = "") -> None:
         self.compiled = compiled
+        roles = compiled.roles
+        self._plan_kind, self._subgoal_kind, self._chunk_budget = roles.plan, roles.subgoal, roles.chunk_budget
         self.history_budget = compiled.spec.context.history
         self.error_budget = compiled.spec.context.errors
         self._pending: list[Event] = []
@@ -95,7 +96,7 @@ class ContextBuilder:
         self.store.discard(ev.kind)
 
     def _chunk(self, ev: ChunkExecuted) -> None:
-        version = self.store.version(SUBGOAL)
+        version = self._subgoal_version()
         seen, n = self.chunks_on
         self.chunks_on = (version, n + 1 if seen == version else 1)
         self.store.world_changed(ev.env_steps)
@@ -106,8 +107,11 @@ class ContextBuilder:
     def _transition(self, ev: PhaseChanged) -> None:
         self.phase = ev.dest
         route = self.compiled.routes.get(ev.route) if ev.route else None
-        if route is not None and route.budget and route.budget != CHUNKS_PER_SUBGOAL:
+        if route is not None and route.budget and route.budget != self._chunk_budget:
             self.route_uses[route.budget] += 1
+
+    def _subgoal_version(self) -> int:
+        return self.store.version(self._subgoal_kind) if self._subgoal_kind else 0
 
     # ------------------------------------------------------------ output
 
@@ -115,8 +119,8 @@ class ContextBuilder:
         """Ψ at loop step ``step`` as a dict: instruction, phase, plan with statuses, subgoal, artifacts,
         errors, history, budgets (and the admissible set, when given)."""
         self._fold()
-        plan = self.store.value(PLAN) or {}
-        active = self.store.value(SUBGOAL)
+        plan = (self.store.value(self._plan_kind) if self._plan_kind else None) or {}
+        active = self.store.value(self._subgoal_kind) if self._subgoal_kind else None
         active_index = active.get("index") if isinstance(active, dict) else None
         ctx: dict[str, Any] = {
             "instruction": self.instruction,
@@ -147,9 +151,9 @@ class ContextBuilder:
         for name, limit in sorted(self.compiled.budgets.items()):
             if name == "steps":
                 used = step
-            elif name == CHUNKS_PER_SUBGOAL:
+            elif name == self._chunk_budget:
                 version, n = self.chunks_on
-                used = n if version == self.store.version(SUBGOAL) else 0
+                used = n if version == self._subgoal_version() else 0
             else:
                 used = self.route_uses[name]
             out[name] = {"used": used, "limit": limit}

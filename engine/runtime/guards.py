@@ -8,17 +8,16 @@ scheduler is offered and what the runtime accepts can never disagree.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from pydantic import ValidationError
 
-from engine.runtime.artifacts import stamp_of
 from engine.compile.compiled import Check, CompiledLoop, CompiledSkill
-from engine.runtime.components import ActionSpec
-from engine.runtime.decisions import AdvanceStage, Blocked, BlockCode, Decision, FinishRun, RunSkill
+from engine.runtime.artifacts import stamp_of
+from engine.runtime.decisions import AdvanceStage, BlockCode, Blocked, Decision, FinishRun, RunSkill
 from engine.runtime.state import EpisodeState
+from engine.types import ActionChunk, ActionSpec
 
 #: Tolerance on action bounds (float round-off from actors that clip in float32).
 BOUNDS_EPS = 1e-6
@@ -123,24 +122,6 @@ def admissible(compiled: CompiledLoop, state: EpisodeState) -> tuple[Decision, .
     return tuple(out)
 
 
-@dataclass(frozen=True, slots=True)
-class ActionChunk:
-    """``a_t = (τ, U, H, η)``: a bounded command sequence tied to the context it was computed in."""
-
-    actions: np.ndarray
-    action_type: str
-    context: tuple[tuple[str, int], ...]  # η: (artifact kind, version) it was computed from
-
-    @property
-    def horizon(self) -> int:
-        """H: the number of actions."""
-        return int(self.actions.shape[0]) if self.actions.ndim >= 1 else 0
-
-    def summary(self) -> dict[str, Any]:
-        """Small JSON summary for context and traces."""
-        return {"H": self.horizon, "type": self.action_type, "context": dict(self.context)}
-
-
 def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: EpisodeState, chunk_kind: str, env_steps: int) -> Blocked | None:
     """``R_act``: 0 < H ≤ H_max, matches the action schema, fresh w.r.t. subgoal and observation, finite, in bounds."""
     a = chunk.actions
@@ -161,15 +142,27 @@ def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: Episode
 
 
 def _stale_context(chunk: ActionChunk, state: EpisodeState, chunk_kind: str, env_steps: int) -> str:
-    """Why the chunk is not tied to the current context ('' if it is)."""
+    """Why the chunk is not tied to the current context ('' if it is).
+
+    ``η`` comes from the request the actor was given, not from the store when the reply arrived: a reply to
+    another request, or to a request built from versions that have changed since, is stale.
+    """
+    if chunk.answers != chunk.request_id:
+        return f"the reply answers request {chunk.answers}, not request {chunk.request_id} (a late or cached reply)"
     store = state.store
     art = store.get(chunk_kind)
     if art is None or art.value is not chunk or not store.is_fresh(chunk_kind):
         return f"the chunk is not the current fresh '{chunk_kind}'"
-    for kind, version in chunk.context:
+    needed = store.dag.depends_on.get(chunk_kind, ())
+    given = {kind for kind, _, _ in chunk.context}
+    missing = [k for k in needed if k not in given]
+    if missing:
+        return f"the request carried no version of {missing}"
+    for kind, version, stamp in chunk.context:
         if store.version(kind) != version or not store.is_fresh(kind):
-            return f"'{kind}' changed or went stale since the chunk was computed"
-        stamp = stamp_of(store.value(kind))
-        if kind in store.dag.volatile and stamp is not None and stamp != env_steps:
-            return f"'{kind}' was captured at env step {stamp}, the env is at {env_steps}"
+            return f"'{kind}' changed or went stale since the request was built (version {version}, now {store.version(kind)})"
+        if kind in store.dag.volatile:
+            now = stamp_of(store.value(kind))
+            if stamp != now or (now is not None and now != env_steps):
+                return f"'{kind}' in the request was captured at env step {stamp}, the env is at {env_steps}"
     return ""

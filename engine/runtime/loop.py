@@ -1,13 +1,14 @@
-"""The AgentLoop (paper Algorithm 1): propose, guard, execute or block, record — under a step budget.
+"""The AgentLoop (paper Algorithm 1): propose, guard, dispatch, route — under a step budget.
 
 Per step: build the admissible set ``A_t``, ask the scheduler for ``d_t``, check its guard, then run the
-skill (recording its result, invalidating dependents, applying the route it requests), advance, finish,
-or record a blocked decision. Skill failures become explicit evidence through the contract's failure
-mapping; infrastructure failures are kept apart. Every step is an event for the observers.
+skill, advance, finish, or record a blocked decision; a skill's result may request a route. The running
+episode (its state, store writes, failure evidence, chunk execution, events) belongs to an
+:class:`~engine.runtime.episode.Episode`; the loop decides, the episode records.
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import time
 import traceback
@@ -16,35 +17,18 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from engine.compile.compiled import CompiledLoop, CompiledSkill
-from engine.runtime.components import EnvAdapter
-from engine.runtime.context import ContextBuilder, to_prompt
-from engine.runtime.decisions import AdvanceStage, Blocked, Decision, FinishRun, RunSkill
-from engine.errors import ChunkRejected, EskError, InfraFailure, SkillFailure
-from engine.runtime.events import (
-    ArtifactDiscarded,
-    ArtifactWritten,
-    ChunkExecuted,
-    DecisionBlocked,
-    DecisionMade,
-    EpisodeEnd,
-    EpisodeStart,
-    Event,
-    FailureRecorded,
-    FaultInjected,
-    Invalidated,
-    PhaseChanged,
-    SkillRan,
-)
-from engine.runtime.guards import ActionChunk, admissible, g_advance, g_finish, guard, r_act
-from engine.compile.machine import PhaseMachine
-from engine.runtime.skill_context import ContractViolation, EffectContext, EnvView, ExecutionReport, SkillContext
-from engine.spec.loop import FINISH, TERMINALS
-from engine.runtime.state import CHUNKS_PER_SUBGOAL, FAILURE, PLAN, SUBGOAL, EpisodeState, Failure
+from engine.errors import EskError, InfraFailure, SkillFailure
 from engine.record.stats import EpisodeStats
-from engine.record.values import summarize
+from engine.runtime.components import EnvAdapter, Scheduler
+from engine.runtime.context import ContextBuilder, to_prompt
+from engine.runtime.decisions import AdvanceStage, Decision, FinishRun, RunSkill
+from engine.runtime.episode import Episode
+from engine.runtime.events import DecisionMade, EpisodeEnd, EpisodeStart, Event, FaultInjected, PhaseChanged, SkillRan
+from engine.runtime.guards import admissible, guard
+from engine.runtime.skill_context import ContractViolation, EffectContext, EnvView, SkillContext
+from engine.spec.loop import FINISH, TERMINALS
+from engine.types import Failure
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -53,18 +37,19 @@ log.addHandler(logging.NullHandler())
 class DecisionView:
     """What a scheduler is given at step t: phase, admissible set, and Ψ on demand."""
 
-    def __init__(self, loop: AgentLoop, state: EpisodeState, options: tuple[Decision, ...]) -> None:
+    def __init__(self, loop: AgentLoop, episode: Episode, options: tuple[Decision, ...]) -> None:
+        state = episode.state
         self.step = state.step
         self.phase = state.phase
         self.admissible = options
         self.compiled = loop.compiled
         self.store = state.store
         self.instruction = state.instruction
-        self._loop = loop
+        self._context = loop.context
 
     def context(self) -> dict[str, Any]:
         """The compact context Ψ at this step."""
-        return self._loop.context.build(self.step, [d.label() for d in self.admissible])
+        return self._context.build(self.step, [d.label() for d in self.admissible])
 
     def prompt(self) -> str:
         """Ψ as prompt text."""
@@ -119,151 +104,135 @@ class EpisodeResult:
         }
 
 
-class _Timed:
-    """Proxy adding the wall time of every method call of ``target`` to ``timers[key]``."""
-
-    def __init__(self, target: Any, timers: Counter[str], key: str) -> None:
-        self._target, self._timers, self._key = target, timers, key
-
-    def __getattr__(self, name: str) -> Any:
-        attr = getattr(self._target, name)
-        if not callable(attr):
-            return attr
-
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
-            try:
-                return attr(*args, **kwargs)
-            finally:
-                self._timers[self._key] += time.perf_counter() - t0
-
-        return timed
-
-
 class AgentLoop:
-    """Runs episodes of a compiled loop against an environment with a scheduler and components."""
+    """Runs episodes of a compiled loop against an environment with a scheduler and components.
+
+    ``strict`` re-raises an exception a skill raised that is not one of the contract's failures (a
+    ``TypeError``, a ``KeyError``): a bug then fails the run instead of passing as an infra failure.
+    ``timers`` is where timing wrappers (assembled by the runner) add the env's and components' time.
+    """
 
     def __init__(
         self,
         compiled: CompiledLoop,
         env: EnvAdapter,
-        scheduler: Any,
+        scheduler: Scheduler,
         *,
         actor: Any = None,
         verifier: Any = None,
         planner: Any = None,
-        faults: Any = None,
         observers: Sequence[Any] = (),
+        strict: bool = False,
+        timers: Counter[str] | None = None,
+        action_spec: Any = None,
     ) -> None:
         self.compiled = compiled
         self.env = env
         self.scheduler = scheduler
-        self.timers: Counter[str] = Counter()
-        self.actor = _Timed(actor, self.timers, "actor") if actor is not None else None
-        self.verifier = _Timed(verifier, self.timers, "verifier") if verifier is not None else None
-        self.planner = _Timed(planner, self.timers, "planner") if planner is not None else None
-        self.action_spec = getattr(actor, "action_spec", None) or env.action_spec
-        self.faults = faults
+        self.components = {"actor": actor, "verifier": verifier, "planner": planner}
+        self.action_spec = action_spec or getattr(actor, "action_spec", None) or env.action_spec
+        self.strict = strict
+        self.timers: Counter[str] = timers if timers is not None else Counter()
         self.context = ContextBuilder(compiled)
         self.base_observers = list(observers)
-        self.machine = PhaseMachine(compiled, {"advance": self._advance_ok, "finish": self._finish_ok})
-        self.env_view = EnvView(self)
+        self.env_view = EnvView(env)
         self._observers: list[Any] = []
-        self._state: EpisodeState | None = None
+        self._request_ids = itertools.count(1)  # unique across this loop's episodes
+        self._episode: Episode | None = None
+        self._dispatch = compiled.dispatch
+        self._budget_steps = compiled.budgets["steps"]
+        self._plan_kind = compiled.roles.plan
 
     # ------------------------------------------------------------ episode
 
     def run_episode(self, seed: int, *, episode: int = 0, observers: Iterable[Any] = ()) -> EpisodeResult:
         """Run one episode from ``seed`` to finish, abort, time-out or step budget."""
-        stats = EpisodeStats()
+        stats = EpisodeStats(self.compiled.roles.recovery_phase)
         self._observers = [self.context, stats, *self.base_observers, *observers]
         self.timers.clear()
         t_start = time.perf_counter()
-        state = self._state = EpisodeState(self.compiled)
-        self.machine.reset()
-        reset_failure = self._reset(seed, state)
+        ep = self._episode = Episode(self.compiled, self.env, self.action_spec, self._emit, self._request_ids.__next__)
+        state = ep.state
+        reset_failure = self._reset(seed, ep)
         self._emit(EpisodeStart(0, task=self.env.task_name, seed=seed, instruction=self.env.instruction, loop=self.compiled.spec.name, episode=episode))
         if reset_failure is not None:
-            self.record_failure(state, reset_failure)
+            ep.record_failure(reset_failure)
             state.done = "infra"
+        env, budget = self.env, self._budget_steps
         while state.done is None:
-            if state.step >= self.compiled.budgets["steps"]:
+            if state.step >= budget:
                 state.done = "budget:steps"
-            elif self.env.steps >= self.env.max_steps:
+            elif env.steps >= env.max_steps:
                 state.done = "time"
             else:
-                self._decide(state)
+                self._decide(ep)
                 state.step += 1
-        success = self._evaluate(state)
-        return self._finish_episode(state, stats, seed, episode, success, time.perf_counter() - t_start)
+        success = self._evaluate(ep)
+        return self._finish_episode(ep, stats, seed, episode, success, time.perf_counter() - t_start)
 
-    def _reset(self, seed: int, state: EpisodeState) -> Failure | None:
-        t0 = time.perf_counter()
+    def _reset(self, seed: int, ep: Episode) -> Failure | None:
         try:
             self.env.reset(seed)
         except InfraFailure as e:
-            return Failure(0, "env", state.phase, e.code, True, None, str(e), dict(e.evidence))
-        finally:
-            self.timers["env"] += time.perf_counter() - t0
-        state.instruction = self.env.instruction
-        for component in (self.scheduler, self.faults, getattr(self.actor, "_target", None), getattr(self.verifier, "_target", None)):
+            return Failure(0, "env", ep.state.phase, e.code, True, None, str(e), dict(e.evidence))
+        ep.state.instruction = self.env.instruction
+        self.env_view.refresh()
+        for component in (self.scheduler, *self.components.values()):
             if component is not None and hasattr(component, "reset"):
                 component.reset(seed)
         return None
 
-    def _evaluate(self, state: EpisodeState) -> bool:
-        t0 = time.perf_counter()
+    def _evaluate(self, ep: Episode) -> bool:
         try:
             return bool(self.env.evaluate())
         except InfraFailure as e:
-            self.record_failure(state, Failure(state.step, "env", state.phase, e.code, True, None, str(e), dict(e.evidence)))
+            state = ep.state
+            ep.record_failure(Failure(state.step, "env", state.phase, e.code, True, None, str(e), dict(e.evidence)))
             return False
-        finally:
-            self.timers["env"] += time.perf_counter() - t0
 
-    def _finish_episode(self, state: EpisodeState, stats: EpisodeStats, seed: int, episode: int, success: bool, wall: float) -> EpisodeResult:
-        plan = state.store.value(PLAN)
-        done = sum(s == "done" for s in plan.status) if plan is not None and hasattr(plan, "status") else 0
-        total = len(plan.status) if plan is not None and hasattr(plan, "status") else 0
+    def _finish_episode(self, ep: Episode, stats: EpisodeStats, seed: int, episode: int, success: bool, wall: float) -> EpisodeResult:
+        state = ep.state
+        plan = state.store.value(self._plan_kind) if self._plan_kind else None
+        done, total = plan.progress if plan is not None else (0, 0)
         timers = dict(self.timers)
         timers["engine"] = max(0.0, wall - sum(v for k, v in timers.items() if k != "skills"))
         result = EpisodeResult(episode, seed, success, state.done or "", self.env.steps, wall, stats.to_dict(), timers, done, total, extra={"finish_reason": state.finish_reason})
         self._emit(EpisodeEnd(state.step, reason=result.reason, success=success, env_steps=self.env.steps, stats=result.to_summary()))
         return result
 
-    # ------------------------------------------------------------ one decision
+    # ------------------------------------------------------------ one decision: propose → guard → dispatch
 
-    def _decide(self, state: EpisodeState) -> None:
+    def _decide(self, ep: Episode) -> None:
+        state = ep.state
         options = admissible(self.compiled, state)
+        labels = [o.label() for o in options]
+        state.admissible = tuple(labels)
         t0 = time.perf_counter()
         try:
-            d = self.scheduler.propose(DecisionView(self, state, options))
+            d = self.scheduler.propose(DecisionView(self, ep, options))
         except Exception as e:  # noqa: BLE001 - a scheduler that cannot answer (a server down) ends the episode as infra
-            self.record_failure(state, Failure(state.step, "scheduler", state.phase, getattr(e, "code", "scheduler_failed"), True, None, f"{type(e).__name__}: {e}"))
+            ep.record_failure(Failure(state.step, "scheduler", state.phase, getattr(e, "code", "scheduler_failed"), True, None, f"{type(e).__name__}: {e}"))
             state.done = "infra"
             return
         finally:
             self.timers["scheduler"] += time.perf_counter() - t0
         dt = time.perf_counter() - t0
         d_json = d.to_dict() if isinstance(d, RunSkill | AdvanceStage | FinishRun) else {"kind": "invalid", "repr": repr(d)[:200]}
-        labels = [o.label() for o in options]
         self._emit(DecisionMade(state.step, phase=state.phase, decision=d_json, admissible=labels, seconds=dt))
         payload, blocked = guard(self.compiled, state, d)
         if blocked is not None:
-            self._block(state, d_json, blocked, labels)
+            ep.block(d_json, blocked)
         elif isinstance(d, RunSkill):
-            self._run_skill(state, self.compiled.skills[d.skill], payload or {})
+            self._run_skill(ep, self.compiled.skills[d.skill], payload or {})
         elif isinstance(d, AdvanceStage):
-            self._transition(state, "advance")
+            self._transition(ep, "advance")
         else:
             state.finish_reason = d.reason  # type: ignore[union-attr]
-            self._transition(state, "finish", detail=d.reason)  # type: ignore[union-attr]
+            self._transition(ep, "finish", detail=d.reason)  # type: ignore[union-attr]
 
-    def _block(self, state: EpisodeState, d_json: dict[str, Any], blocked: Blocked, labels: list[str]) -> None:
-        self._emit(DecisionBlocked(state.step, phase=state.phase, decision=d_json, code=blocked.code.value, detail=blocked.detail, admissible=labels))
-
-    def _run_skill(self, state: EpisodeState, skill: CompiledSkill, payload: dict[str, Any]) -> None:
-        ctx = SkillContext(self, state, skill, payload)
+    def _run_skill(self, ep: Episode, skill: CompiledSkill, payload: dict[str, Any]) -> None:
+        state = ep.state
+        ctx = SkillContext(ep, skill, payload, self.env_view, self.components)
         state.skill_calls[skill.name] += 1
         phase, t0 = state.phase, time.perf_counter()
         failure: Failure | None = None
@@ -277,6 +246,8 @@ class AgentLoop:
             if route is not None and route not in skill.routes:
                 raise ContractViolation(f"'{skill.name}' requested route '{route}', which its contract does not declare")
         except Exception as e:  # every failure becomes evidence; the loop goes on
+            if self.strict and not isinstance(e, EskError):
+                raise
             failure = self._failure_from(state, skill, e)
             route = failure.route
         dt = time.perf_counter() - t0
@@ -284,11 +255,12 @@ class AgentLoop:
         status = "ok" if failure is None else "failed"
         self._emit(SkillRan(state.step, phase=phase, skill=skill.name, status=status, writes=list(ctx.written), route=route, failure=failure.code if failure else None, seconds=dt))
         if failure is not None:
-            self.record_failure(state, failure)
+            ep.record_failure(failure)
         if route is not None and state.done is None:
-            self.take_route(state, route)
+            self.take_route(ep, route)
 
-    def _failure_from(self, state: EpisodeState, skill: CompiledSkill, e: Exception) -> Failure:
+    @staticmethod
+    def _failure_from(state: Any, skill: CompiledSkill, e: Exception) -> Failure:
         """Map an exception through the skill's failure mapping into explicit evidence."""
         if isinstance(e, SkillFailure):
             code, message, evidence, infra = e.code, str(e), dict(e.evidence), isinstance(e, InfraFailure)
@@ -303,130 +275,57 @@ class AgentLoop:
         infra = infra or bool(mapping and mapping.infra)
         return Failure(state.step, skill.name, state.phase, code, infra, route, message, evidence)
 
-    def record_failure(self, state: EpisodeState, failure: Failure) -> None:
-        """Append failure evidence to the state and announce it (and store it, if the loop declares ``failure``)."""
-        state.failures.append(failure)
-        if FAILURE in state.store.dag.depends_on:
-            self.write(state, FAILURE, failure, producer=failure.source)
-        self._emit(FailureRecorded(failure.step, phase=failure.phase, source=failure.source, code=failure.code, infra=failure.infra, route=failure.route, message=failure.message, evidence=failure.evidence))
-
     # ------------------------------------------------------------ routes and transitions
 
-    def take_route(self, state: EpisodeState, name: str, depth: int = 0) -> None:
+    def take_route(self, ep: Episode, name: str, depth: int = 0) -> None:
         """Apply route ``name``: spend its budget (or fall back), run its effect, fire its transition."""
         if depth > len(self.compiled.routes):
             raise EskError(f"route redirects loop at '{name}'")
+        state = ep.state
         route = self.compiled.routes[name]
         tried = {name}
         while route.budget and not state.budget_left(route.budget):
             fallback = route.on_exhausted if route.on_exhausted not in tried else None
             message = f"route '{route.name}': budget '{route.budget}' spent"
-            self.record_failure(state, Failure(state.step, "runtime", state.phase, "budget_exhausted", False, fallback, message, {"budget": route.budget, "route": route.name}))
+            ep.record_failure(Failure(state.step, "runtime", state.phase, "budget_exhausted", False, fallback, message, {"budget": route.budget, "route": route.name}))
             if fallback is None:
                 state.done = f"budget:{route.budget}"
                 return
             route = self.compiled.routes[fallback]
             tried.add(fallback)
-        if route.budget and route.budget != CHUNKS_PER_SUBGOAL:
+        if route.budget and not state.counts_chunks(route.budget):
             state.route_uses[route.budget] += 1
         if route.effect_fn is not None:
             try:
-                redirect = route.effect_fn(EffectContext(self, state, route.name, route.effect_writes))
+                redirect = route.effect_fn(EffectContext(ep, route.name, route.effect_writes))
             except SkillFailure as e:
-                self.record_failure(state, Failure(state.step, f"route:{route.name}", state.phase, e.code, False, None, str(e), dict(e.evidence)))
+                ep.record_failure(Failure(state.step, f"route:{route.name}", state.phase, e.code, False, None, str(e), dict(e.evidence)))
                 return
             if redirect:
-                self.take_route(state, redirect, depth + 1)
+                self.take_route(ep, redirect, depth + 1)
                 return
         detail = f"requested {name}" if route.name != name else ""
-        self._transition(state, f"route_{route.name}", route=route.name, detail=detail)
+        self._transition(ep, f"route_{route.name}", route=route.name, detail=detail)
 
-    def _transition(self, state: EpisodeState, trigger: str, route: str | None = None, detail: str = "") -> None:
+    def _transition(self, ep: Episode, trigger: str, route: str | None = None, detail: str = "") -> None:
+        """Move along a compiled edge (a table lookup: the guards already held; the ``transitions`` machine
+        is built from the same edges for checking and drawing, not consulted per decision)."""
+        state = ep.state
         source = state.phase
-        if not self.machine.fire(trigger):
-            raise EskError(f"transition '{trigger}' from '{source}' refused after its guard held")
-        state.phase = self.machine.state
-        self._emit(PhaseChanged(state.step, trigger=trigger, source=source, dest=state.phase, route=route, detail=detail))
-        if state.phase in TERMINALS:
-            state.done = "finish" if state.phase == FINISH else "abort"
+        dest = self._dispatch.get((source, trigger))
+        if dest is None:
+            raise EskError(f"no transition '{trigger}' from phase '{source}' (compiled graph and runtime disagree)")
+        state.phase = dest
+        self._emit(PhaseChanged(state.step, trigger=trigger, source=source, dest=dest, route=route, detail=detail))
+        if dest in TERMINALS:
+            state.done = "finish" if dest == FINISH else "abort"
 
-    def _advance_ok(self) -> bool:
-        return self._state is not None and g_advance(self.compiled, self._state) is None
+    # ------------------------------------------------------------ events
 
-    def _finish_ok(self) -> bool:
-        return self._state is not None and g_finish(self.compiled, self._state) is None
-
-    # ------------------------------------------------------------ artifacts and action
-
-    def write(self, state: EpisodeState, kind: str, value: Any, producer: str) -> Any:
-        """Store an artifact and announce it (and whatever it made stale)."""
-        before = self._fresh_dependents(state, kind)
-        art = state.store.write(kind, value, producer, state.step)
-        self._emit(ArtifactWritten(state.step, kind=kind, version=art.version, producer=producer, deps=dict(art.deps), world=art.world, summary=summarize(value), value=value))
-        self._announce_stale(state, kind, before)
-        return art
-
-    def discard(self, state: EpisodeState, kind: str, producer: str) -> None:
-        """Remove an artifact and announce it (and whatever went stale)."""
-        before = self._fresh_dependents(state, kind)
-        state.store.discard(kind)
-        self._emit(ArtifactDiscarded(state.step, kind=kind, producer=producer))
-        self._announce_stale(state, kind, before)
-
-    def _fresh_dependents(self, state: EpisodeState, kind: str) -> frozenset[str]:
-        store = state.store
-        return frozenset(k for k in store.dag.dependents.get(kind, ()) if store.is_fresh(k))
-
-    def _announce_stale(self, state: EpisodeState, kind: str, before: frozenset[str]) -> None:
-        stale = state.store.stale_after(kind, before) if before else ()
-        if stale:
-            self._emit(Invalidated(state.step, cause=kind, stale=list(stale)))
-
-    def act(self, state: EpisodeState, ctx: SkillContext, actions: Any, action_type: str | None) -> ExecutionReport:
-        """Store the chunk, check ``R_act``, execute it step by step (the only call to ``env.step``)."""
-        skill = ctx.skill
-        actions = np.asarray(actions)
-        if self.faults is not None:
-            actions = self.fault(self.faults.corrupt(actions, state))
-        kind = skill.chunk_artifact or "action_chunk"
-        store = state.store
-        chunk = ActionChunk(actions, action_type or self.action_spec.action_type, tuple((k, store.version(k)) for k in store.dag.depends_on[kind]))
-        ctx.write(kind, chunk)
-        blocked = r_act(chunk, self.action_spec, skill.max_horizon or 0, state, kind, self.env.steps)
-        if blocked is not None:
-            self._block(state, RunSkill(skill.name).to_dict(), blocked, [])
-            raise ChunkRejected(blocked.code.value, blocked.detail)
-        return self._execute(state, skill, chunk)
-
-    def _execute(self, state: EpisodeState, skill: CompiledSkill, chunk: ActionChunk) -> ExecutionReport:
-        env, executed, truncated = self.env, 0, False
-        t0 = time.perf_counter()
-        try:
-            for action in chunk.actions:
-                if env.steps >= env.max_steps:
-                    truncated = True
-                    break
-                env.step(action)
-                executed += 1
-            if self.faults is not None and executed:
-                self.fault(self.faults.after_chunk(env, state))
-        finally:
-            dt = time.perf_counter() - t0
-            self.timers["env"] += dt
-            if executed:
-                state.store.world_changed(env.steps)
-                state.count_chunk()
-                subgoal = state.store.value(SUBGOAL)
-                text = getattr(getattr(subgoal, "subgoal", None), "text", None)
-                self._emit(ChunkExecuted(state.step, skill=skill.name, horizon=chunk.horizon, executed=executed, env_steps=env.steps, subgoal=text, seconds=dt))
-        return ExecutionReport(chunk.horizon, executed, env.steps, truncated, dt)
-
-    def fault(self, outcome: tuple[Any, tuple[str, str] | None]) -> Any:
-        """Unpack a fault hook's ``(value, fired)`` and record what fired."""
-        value, fired = outcome
-        if fired and self._state is not None:
-            self._emit(FaultInjected(self._state.step, kind=fired[0], detail=fired[1]))
-        return value
+    def note_fault(self, kind: str, detail: str) -> None:
+        """Record that an injected fault fired (fault wrappers call this)."""
+        if self._episode is not None:
+            self._emit(FaultInjected(self._episode.state.step, kind=kind, detail=detail))
 
     def _emit(self, event: Event) -> None:
         for obs in self._observers:

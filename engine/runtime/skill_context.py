@@ -1,31 +1,25 @@
-"""What a running skill sees: its declared reads, its declared writes, the components, and ``act``.
+"""What a running skill (or route effect) sees: thin clients of the :class:`~engine.runtime.episode.Episode`.
 
-A skill never touches the environment's ``step``: physical action goes through :meth:`SkillContext.act`,
-which stores the chunk as an artifact, checks ``R_act`` and only then steps the simulator. Reading or
-writing an artifact kind the contract does not declare raises :class:`ContractViolation`.
+A :class:`SkillContext` lets a skill read the artifact kinds its contract declares, write those it declares,
+use the components, and act. Physical action goes through :meth:`SkillContext.act`, which the episode stores
+as the chunk artifact, checks with ``R_act`` against the request it answers, and only then steps the
+simulator. An :class:`EffectContext` lets a route effect write or discard the kinds its registration names.
+Reading or writing outside the declaration raises :class:`~engine.errors.ContractViolation`.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import numpy as np
-
-from engine.runtime.artifacts import Artifact
 from engine.compile.compiled import CompiledSkill
-from engine.runtime.components import ActionSpec, Observation
-from engine.errors import EskError
-from engine.runtime.state import EpisodeState, Failure
+from engine.errors import ContractViolation
+from engine.runtime.artifacts import Artifact
+from engine.runtime.episode import Episode
+from engine.types import ActionSpec, ActRequest, ExecutionReport, Failure, Observation
 
-if TYPE_CHECKING:
-    from engine.runtime.loop import AgentLoop
-
-
-class ContractViolation(EskError):
-    """A skill read or wrote outside its contract, or skipped a postcondition."""
+__all__ = ["ContractViolation", "EffectContext", "EnvView", "SkillContext", "SkillResult"]
 
 
 @dataclass(frozen=True)
@@ -36,87 +30,89 @@ class SkillResult:
     info: Mapping[str, Any] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class ExecutionReport:
-    """``e_t``: what happened when a chunk ran."""
-
-    horizon: int
-    executed: int
-    env_steps: int
-    truncated: bool
-    seconds: float
-
-    def summary(self) -> dict[str, Any]:
-        """Compact form."""
-        return {"H": self.horizon, "executed": self.executed, "env_steps": self.env_steps, "truncated": self.truncated}
-
-
 class EnvView:
     """The environment as skills see it: sensors and privileged state, but no ``step``, ``reset`` or evaluator."""
 
-    def __init__(self, loop: AgentLoop) -> None:
-        self._loop = loop
-        env = loop.env
+    def __init__(self, env: Any) -> None:
+        self._env = env
         self.task_name: str = env.task_name
         self.instruction: str = env.instruction
         self.plan_template: tuple[str, ...] = tuple(env.plan_template)
         self.action_spec: ActionSpec = env.action_spec
         self.max_steps: int = env.max_steps
 
+    def refresh(self) -> None:
+        """Re-read what a reset may change (instruction, plan template)."""
+        self.instruction = self._env.instruction
+        self.plan_template = tuple(self._env.plan_template)
+
     @property
     def steps(self) -> int:
         """Control steps since reset."""
-        return self._loop.env.steps
+        return self._env.steps
 
     def capture(self) -> Observation:
-        """Read the sensors, stamped with the env step (fault injection may hand back an older reading)."""
-        loop = self._loop
-        t0 = time.perf_counter()
-        obs = Observation(loop.env.steps, loop.env.observe())
-        loop.timers["env"] += time.perf_counter() - t0
-        if loop.faults is None:
-            return obs
-        return loop.fault(loop.faults.observation(obs, loop.env.steps))
+        """Read the sensors now, stamped with the env step they were read at."""
+        return self._env.observe()
 
     def world(self) -> Any:
         """Privileged simulator state, for oracle components."""
-        t0 = time.perf_counter()
-        try:
-            return self._loop.env.world()
-        finally:
-            self._loop.timers["env"] += time.perf_counter() - t0
+        return self._env.world()
 
     def entities(self) -> Mapping[str, str]:
         """Named things in the scene."""
-        return self._loop.env.entities()
+        return self._env.entities()
 
 
-class SkillContext:
-    """Passed to every skill call: ``fn(ctx, **payload)``."""
+class _Client:
+    """Common part of the two contexts: reads through the episode's store, writes declared kinds only."""
 
-    def __init__(self, loop: AgentLoop, state: EpisodeState, skill: CompiledSkill, payload: Mapping[str, Any]) -> None:
-        self._loop = loop
-        self._state = state
-        self.skill = skill
-        self.payload = dict(payload)
-        self.params: Mapping[str, Any] = skill.spec.params
+    def __init__(self, episode: Episode, producer: str, writes: frozenset[str]) -> None:
+        self._episode = episode
+        self._state = episode.state
+        self._producer = producer
+        self._writes = writes
         self.written: list[str] = []
-        self.env = loop.env_view
-        self.actor = loop.actor
-        self.verifier = loop.verifier
-        self.planner = loop.planner
-
-    # ---------------------------------------------------------- state
-
-    @property
-    def phase(self) -> str:
-        """Current phase."""
-        return self._state.phase
 
     @property
     def step(self) -> int:
         """Current loop step."""
         return self._state.step
+
+    @property
+    def last_failure(self) -> Failure | None:
+        """The latest failure evidence."""
+        return self._state.last_failure
+
+    def _check_write(self, kind: str, verb: str) -> None:
+        if kind not in self._writes:
+            raise ContractViolation(f"'{self._producer}' {verb} '{kind}', which its contract does not declare (writes: {sorted(self._writes)})")
+
+    def write(self, kind: str, value: Any) -> Artifact:
+        """Store a new version of a declared output (dependents go stale automatically)."""
+        self._check_write(kind, "wrote")
+        self.written.append(kind)
+        return self._episode.write(kind, value, producer=self._producer)
+
+
+class SkillContext(_Client):
+    """Passed to every skill call: ``fn(ctx, **payload)``."""
+
+    def __init__(self, episode: Episode, skill: CompiledSkill, payload: Mapping[str, Any], env: EnvView, components: Mapping[str, Any]) -> None:
+        super().__init__(episode, skill.name, skill.writes)
+        self.skill = skill
+        self.payload = dict(payload)
+        self.params: Mapping[str, Any] = skill.spec.params
+        self.env = env
+        self.actor = components.get("actor")
+        self.verifier = components.get("verifier")
+        self.planner = components.get("planner")
+        self._readable_kinds = skill.readable
+
+    @property
+    def phase(self) -> str:
+        """Current phase."""
+        return self._state.phase
 
     @property
     def instruction(self) -> str:
@@ -128,19 +124,12 @@ class SkillContext:
         """Chunks executed on the active subgoal so far."""
         return self._state.chunks_on_subgoal
 
-    @property
-    def last_failure(self) -> Failure | None:
-        """The latest failure evidence."""
-        return self._state.last_failure
-
     def budget(self, name: str) -> tuple[int, int]:
         """(used, limit) of a declared budget."""
         return self._state.budget_used(name), self._state.compiled.budgets[name]
 
-    # ---------------------------------------------------------- artifacts
-
     def _readable(self, kind: str) -> None:
-        if kind not in self.skill.spec.writes and kind not in self.skill.optional and all(kind != k for k, _ in self.skill.reads):
+        if kind not in self._readable_kinds:
             raise ContractViolation(f"skill '{self.skill.name}' reads '{kind}', which its contract does not declare (reads/optional)")
 
     def read(self, kind: str, default: Any = None) -> Any:
@@ -158,58 +147,42 @@ class SkillContext:
         self._readable(kind)
         return self._state.store.is_fresh(kind)
 
-    def write(self, kind: str, value: Any) -> Artifact:
-        """Store a new version of a declared output (dependents go stale automatically)."""
-        if kind not in self.skill.writes:
-            raise ContractViolation(f"skill '{self.skill.name}' wrote '{kind}', which its contract does not declare (writes: {sorted(self.skill.writes)})")
-        self.written.append(kind)
-        return self._loop.write(self._state, kind, value, producer=self.skill.name)
-
     def note_failure(self, code: str, message: str = "", **evidence: Any) -> None:
         """Record failure evidence without failing the skill (e.g. a verdict that the subgoal went wrong)."""
         state = self._state
-        self._loop.record_failure(state, Failure(state.step, self.skill.name, state.phase, code, False, None, message, evidence))
+        self._episode.record_failure(Failure(state.step, self.skill.name, state.phase, code, False, None, message, evidence))
 
-    # ---------------------------------------------------------- action
+    def request(self, **fields: Any) -> ActRequest:
+        """An :class:`ActRequest` with ``fields``, stamped by the runtime with a request id and ``η`` (the
+        versions and capture stamps of what the chunk will depend on, as they are now)."""
+        self._physical()
+        request_id, context = self._episode.request_context(self.skill.chunk_artifact or "action_chunk")
+        return ActRequest(**fields, request_id=request_id, context=context)
 
-    def act(self, actions: np.ndarray, action_type: str | None = None) -> ExecutionReport:
-        """Store ``actions`` as the chunk artifact, check ``R_act``, then execute it (physical skills only)."""
+    def act(self, reply: Any, request: ActRequest, action_type: str | None = None) -> ExecutionReport:
+        """Store the actor's reply (an array or an :class:`ActReply`) as the chunk answering ``request``,
+        check ``R_act``, then execute it (physical skills only)."""
+        self._physical()
+        self.written.append(self.skill.chunk_artifact or "action_chunk")  # stored before R_act: rejected chunks are data too
+        return self._episode.act(self.skill, reply, request, action_type)
+
+    def _physical(self) -> None:
         if not self.skill.physical:
             raise ContractViolation(f"skill '{self.skill.name}' has no chunk contract (chunk: {{max_horizon: …}}) and may not act")
-        return self._loop.act(self._state, self, actions, action_type)
 
 
-class EffectContext:
+class EffectContext(_Client):
     """Passed to a route effect: the route, the store (declared effect writes only), the plan state."""
 
-    def __init__(self, loop: AgentLoop, state: EpisodeState, route: str, writes: frozenset[str]) -> None:
-        self._loop = loop
-        self._state = state
+    def __init__(self, episode: Episode, route: str, writes: frozenset[str]) -> None:
+        super().__init__(episode, f"route:{route}", writes)
         self.route = route
-        self._writes = writes  # kinds the effect may write or discard
-
-    @property
-    def step(self) -> int:
-        """Current loop step."""
-        return self._state.step
-
-    @property
-    def last_failure(self) -> Failure | None:
-        """The latest failure evidence."""
-        return self._state.last_failure
 
     def read(self, kind: str, default: Any = None) -> Any:
         """Current value of any artifact kind."""
         return self._state.store.value(kind, default)
 
-    def write(self, kind: str, value: Any) -> Artifact:
-        """Store a new version of a kind the effect declares it writes."""
-        if kind not in self._writes:
-            raise ContractViolation(f"route effect of '{self.route}' wrote '{kind}', which its registration does not declare")
-        return self._loop.write(self._state, kind, value, producer=f"route:{self.route}")
-
     def discard(self, kind: str) -> None:
         """Remove the current artifact of a declared kind; its dependents go stale."""
-        if kind not in self._writes:
-            raise ContractViolation(f"route effect of '{self.route}' discarded '{kind}', which its registration does not declare")
-        self._loop.discard(self._state, kind, producer=f"route:{self.route}")
+        self._check_write(kind, "discarded")
+        self._episode.discard(kind, producer=self._producer)

@@ -1,49 +1,19 @@
-"""The runtime state ``s_t = (z_t, M_t, H_t)`` of one episode, kept apart from the frozen compiled loop."""
+"""The runtime state ``s_t = (z_t, M_t, H_t)`` of one episode, kept apart from the frozen compiled loop.
+
+Guards and predicates read it; only the :class:`~engine.runtime.episode.Episode` that owns it changes it.
+The loop's vocabulary (which kind is the subgoal, which budget counts chunks) comes from the loop's
+declared ``roles``, never from names built into the runtime.
+"""
 
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
-from typing import Any
 
-from engine.runtime.artifacts import ArtifactStore
 from engine.compile.compiled import CompiledLoop
+from engine.runtime.artifacts import ArtifactStore
+from engine.types import Failure
 
-#: The artifact kind holding the active subgoal; chunk budgets count per version of it.
-SUBGOAL = "subgoal"
-#: The artifact kind holding the plan (with statuses); summaries report progress through it.
-PLAN = "plan"
-#: The artifact kind the runtime writes every failure into, if the loop declares it (recovery depends on it).
-FAILURE = "failure"
-#: Budget name counting chunks executed on the active subgoal (every other budget counts route uses).
-CHUNKS_PER_SUBGOAL = "chunks_per_subgoal"
-
-
-@dataclass(frozen=True, slots=True)
-class Failure:
-    """Explicit failure evidence: what failed, why, whose fault, and where the contract routes it."""
-
-    step: int
-    source: str  # the skill (or "verifier") that reported it
-    phase: str
-    code: str
-    infra: bool
-    route: str | None = None
-    message: str = ""
-    evidence: dict[str, Any] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON form."""
-        return {
-            "step": self.step,
-            "source": self.source,
-            "phase": self.phase,
-            "code": self.code,
-            "infra": self.infra,
-            "route": self.route,
-            "message": self.message,
-            "evidence": self.evidence,
-        }
+__all__ = ["EpisodeState", "Failure"]
 
 
 class EpisodeState:
@@ -59,27 +29,37 @@ class EpisodeState:
         self.route_uses: Counter[str] = Counter()  # by budget name
         self.skill_calls: Counter[str] = Counter()
         self.chunks = 0
+        self.admissible: tuple[str, ...] = ()  # labels of A_t at the current step (recorded with blocks)
+        self._subgoal_kind = compiled.roles.subgoal
+        self._chunk_budget = compiled.roles.chunk_budget
         self._chunk_key = -1
         self._chunks_on_key = 0
         self.done: str | None = None  # why the episode ended: finish, abort, budget, time
         self.finish_reason = ""  # what the scheduler said when it proposed FinishRun
 
+    def _subgoal_version(self) -> int:
+        return self.store.version(self._subgoal_kind) if self._subgoal_kind else 0
+
     @property
     def chunks_on_subgoal(self) -> int:
-        """Chunks executed since the active subgoal artifact last changed."""
-        return self._chunks_on_key if self._chunk_key == self.store.version(SUBGOAL) else 0
+        """Chunks executed since the active subgoal artifact (the ``subgoal`` role) last changed."""
+        return self._chunks_on_key if self._chunk_key == self._subgoal_version() else 0
 
     def count_chunk(self) -> None:
         """Record one executed chunk against the current subgoal version."""
-        key = self.store.version(SUBGOAL)
+        key = self._subgoal_version()
         if key != self._chunk_key:
             self._chunk_key, self._chunks_on_key = key, 0
         self._chunks_on_key += 1
         self.chunks += 1
 
+    def counts_chunks(self, budget: str | None) -> bool:
+        """Whether ``budget`` is the loop's chunk budget (it counts chunks, not route uses)."""
+        return budget is not None and budget == self._chunk_budget
+
     def budget_used(self, budget: str) -> int:
         """How much of ``budget`` is spent."""
-        return self.chunks_on_subgoal if budget == CHUNKS_PER_SUBGOAL else self.route_uses[budget]
+        return self.chunks_on_subgoal if self.counts_chunks(budget) else self.route_uses[budget]
 
     def budget_left(self, budget: str) -> bool:
         """Whether ``budget`` allows one more use."""

@@ -36,6 +36,7 @@ class ArtifactSpec(Strict):
 
     depends_on: list[str] = []
     volatile: bool = Field(False, description="reflects the physical world: an executed chunk makes it stale")
+    type: str = Field("any", description="the registered value type a write must have (engine.types.VALUE_TYPES); any: unchecked")
     doc: str = ""
 
 
@@ -82,9 +83,9 @@ class ReadSpec(Strict):
 
 
 class SkillSpec(Strict):
-    """The contract ``k = (X_k, Y_k, pre_k, exec_k, post_k, fail_k)`` of one skill."""
+    """The contract ``k = (X_k, Y_k, pre_k, exec_k, post_k, fail_k)`` of one skill. Which phases it runs in
+    is declared on the phases' side only (``phases.NAME.skills``)."""
 
-    phase: str | list[str]
     fn: str = Field(description="a registered skill name, not an import path")
     doc: str = ""
     reads: list[str | dict[str, ReadSpec]] = Field([], description="artifact kinds read; each must exist and (unless fresh: false) be fresh")
@@ -108,11 +109,6 @@ class SkillSpec(Strict):
             else:
                 out.extend((kind, opt.fresh) for kind, opt in item.items())
         return out
-
-    @property
-    def phases(self) -> tuple[str, ...]:
-        """The phases the skill belongs to."""
-        return (self.phase,) if isinstance(self.phase, str) else tuple(self.phase)
 
 
 class PhaseSpec(Strict):
@@ -150,6 +146,16 @@ class ContextSpec(Strict):
     errors: PositiveInt = 3
 
 
+class RolesSpec(Strict):
+    """Which declared names play the roles the generic runtime knows about (null: the loop has none)."""
+
+    plan: str | None = Field(None, description="artifact kind holding the plan; episode progress is read from its statuses")
+    subgoal: str | None = Field(None, description="artifact kind holding the active subgoal; chunk budgets count per version of it")
+    failure: str | None = Field(None, description="artifact kind the runtime writes every failure into")
+    chunk_budget: str | None = Field(None, description="budget counting chunks executed on the active subgoal")
+    recovery_phase: str | None = Field(None, description="phase whose entries count as recoveries in summaries")
+
+
 class LoopSpec(Strict):
     """The whole declared loop: artifacts, skills, phases (in order), routes, finish gate, budgets."""
 
@@ -162,3 +168,4 @@ class LoopSpec(Strict):
     finish: FinishSpec = FinishSpec()
     budgets: dict[str, PositiveInt] = Field(description="'steps' (decisions per episode) is required")
     context: ContextSpec = ContextSpec()
+    roles: RolesSpec = RolesSpec()

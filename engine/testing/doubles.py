@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from engine.runtime.components import ActionSpec, ActRequest, Subgoal, Verdict, VerifyRequest
 from engine.errors import ConfigError, InfraFailure, SkillFailure, did_you_mean
 from engine.registry import ENVS, SKILLS, VERIFIERS
 from engine.runtime.skill_context import SkillContext, SkillResult
+from engine.types import ActionSpec, ActRequest, Observation, Subgoal, Verdict, VerifyRequest
 
 DT = 0.05  # distance per step at full speed
 GRASP_RADIUS = 0.03
@@ -126,11 +126,11 @@ class ToyEnv:
             self._held = near[0] if near else None
         self._steps += 1
 
-    def observe(self) -> dict[str, np.ndarray]:
-        """Gripper position and closure, every object's position."""
+    def observe(self) -> Observation:
+        """Gripper position and closure, every object's position, stamped with the env step."""
         obs = {"gripper/position": self._gripper.copy(), "gripper/closure": np.array([self._closure])}
         obs.update({f"{n}/position": p.copy() for n, p in self._objects.items()})
-        return obs
+        return Observation(self._steps, obs)
 
     def world(self) -> ToyWorld:
         """A snapshot of the privileged state."""
@@ -271,7 +271,9 @@ def noop(ctx: SkillContext) -> None:
     """Write every declared output with a placeholder; a physical skill first acts with a zero chunk."""
     value: Any = {"by": ctx.skill.name, "loop_step": ctx.step}
     if ctx.skill.physical:
-        value = ctx.act(np.zeros((int(ctx.params.get("horizon", 1)), *ctx.env.action_spec.shape)))
+        horizon = int(ctx.params.get("horizon", 1))
+        request = ctx.request(instruction="", subgoal=None, observation={}, horizon=horizon)
+        value = ctx.act(np.zeros((horizon, *ctx.env.action_spec.shape)), request)
     for kind in ctx.skill.post:
         if kind != ctx.skill.chunk_artifact:
             ctx.write(kind, value)
@@ -281,7 +283,7 @@ def noop(ctx: SkillContext) -> None:
 def scripted(ctx: SkillContext) -> SkillResult | None:
     """Follow ``params.script`` (one entry per call, cycling): ok, fail:CODE, infra:CODE, route:NAME, raise."""
     script = list(ctx.params.get("script", ["ok"]))
-    calls = ctx._state.skill_calls[ctx.skill.name]  # noqa: SLF001 - test double reads its own call count
+    calls = ctx._state.skill_calls[ctx.skill.name]
     entry = str(script[(calls - 1) % len(script)])
     verb, _, arg = entry.partition(":")
     if verb == "fail":

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from engine.runtime.artifacts import ArtifactDag, ArtifactStore
-from engine.runtime.components import Observation
+from engine.types import Observation
 
 
 def store() -> ArtifactStore:

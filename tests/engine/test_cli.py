@@ -45,7 +45,7 @@ ERRORS = {
     ("run.episodes=abc",): "esk: config error: run.episodes: Input should be a valid integer, unable to parse string as an integer (got 'abc')",
     ("run.epsiodes=3",): "esk: config error: run.epsiodes: unknown key; did you mean 'episodes'? to add a new key use +run.epsiodes=VALUE",
     ("task=lift_brik",): "esk: config error: task: unknown option 'lift_brik'; did you mean 'lift_brick'?",
-    ("loop.phases.execute.skills=[verify_progress]",): "esk: config error: loop.phases.execute.skills[0]: skill 'verify_progress' is declared for phase verify, not 'execute'; move it to loop.phases.verify.skills",
+    ("loop.skills.execute_chunk.reads=[subgoal,observation,readiness,verification]",): "esk: config error: loop.skills.execute_chunk.reads[3]: skill 'execute_chunk' in phase 'execute' reads 'verification', which no skill can have produced on some path into 'execute' (it is written only in verify); move the read to loop.skills.execute_chunk.optional",
     ("loop.routes.advance.to=nowhere",): "esk: config error: loop.routes.advance.to: unknown phase 'nowhere'",
     ("~loop.routes.reobserve",): "esk: config error: loop.skills.check_readiness.failures.robot_state_invalid.route: unknown route 'reobserve'; did you mean 'recover'?",
     ("loop.skills.execute_chunk.fn=execute_chunks",): "esk: config error: loop.skills.execute_chunk.fn: unknown skill 'execute_chunks'; did you mean 'execute_chunk'?",
@@ -62,6 +62,12 @@ def test_invalid_config_is_one_line_exit_2(args: tuple[str, ...]) -> None:
     assert code == 2
     assert err.count("\n") == 1 and "Traceback" not in err
     assert err.startswith(ERRORS[args]), err
+
+
+def test_producer_order_advice_fixes_it() -> None:
+    """Before this check the loop compiled and every run ended 'stuck' with 0 env steps."""
+    assert esk("check", "loop.skills.execute_chunk.reads=[subgoal,observation,readiness,verification]")[0] == 2
+    assert esk("check", "loop.skills.execute_chunk.optional=[plan,verification]")[0] == 0
 
 
 @pytest.mark.parametrize(("bad", "hint", "good"), [("run.epsiodes=3", "'episodes'", "run.episodes=3"), ("task=lift_brik", "'lift_brick'", "task=lift_brick"), ("scheduler=rul", "'rule'", "scheduler=rule")])

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
-from engine.compile.compiler import compile_loop
 from engine.app.config import validate_model
+from engine.compile.compiler import compile_loop
 from engine.errors import ConfigError
 from engine.spec.loop import LoopSpec
 from tests.conftest import compose
@@ -24,8 +24,8 @@ def mini() -> dict[str, Any]:
     return {
         "artifacts": {"x": {}, "y": {"depends_on": ["x"]}},
         "skills": {
-            "make_x": {"phase": "a", "fn": "noop", "writes": ["x"]},
-            "make_y": {"phase": "b", "fn": "noop", "reads": ["x"], "writes": ["y"], "routes": ["done"]},
+            "make_x": {"fn": "noop", "writes": ["x"]},
+            "make_y": {"fn": "noop", "reads": ["x"], "writes": ["y"], "routes": ["done"]},
         },
         "phases": {"a": {"skills": ["make_x"], "exit": ["x"]}, "b": {"skills": ["make_y"], "exit": ["y"], "next": None}},
         "routes": {"done": {"to": "FINISH"}},
@@ -57,9 +57,21 @@ CASES = {
         lambda d: d["skills"]["make_y"].update(requires=[{"fresh": {"knd": "x"}}]),
         "loop.skills.make_y.requires[0].fresh: bad arguments {'knd': 'x'}",
     ),
-    "unknown phase of a skill": (
-        lambda d: d["skills"]["make_x"].update(phase="aa"),
-        "loop.skills.make_x.phase: unknown phase 'aa'; did you mean 'a'?",
+    "unknown skill in a phase": (
+        lambda d: d["phases"]["a"].update(skills=["make_xx"]),
+        "loop.phases.a.skills[0]: unknown skill 'make_xx'; did you mean 'make_x'?",
+    ),
+    "read no skill can have produced on a path into the phase": (
+        lambda d: _late_read(d),
+        "loop.skills.make_x.reads[0]: skill 'make_x' in phase 'a' reads 'z', which no skill can have produced on some path into 'a' (it is written only in b)",
+    ),
+    "unknown value type": (
+        lambda d: d["artifacts"]["x"].update(type="plann"),
+        "loop.artifacts.x.type: unknown value type 'plann'; did you mean 'plan'?",
+    ),
+    "role naming an undeclared artifact": (
+        lambda d: d.update(roles={"subgoal": "sub"}),
+        "loop.roles.subgoal: unknown artifact kind 'sub'",
     ),
     "unknown artifact in reads": (
         lambda d: d["skills"]["make_y"].update(reads=["xx"]),
@@ -100,10 +112,6 @@ CASES = {
     "loop path without a budget": (
         lambda d: d["phases"]["b"].update(next="a"),
         "loop.routes: the loop path a -> b -> a is bounded by no budget (unbounded transitions: advance)",
-    ),
-    "skill listed in the wrong phase": (
-        lambda d: d["phases"]["a"].update(skills=["make_x", "make_y"]),
-        "loop.phases.a.skills[1]: skill 'make_y' is declared for phase b, not 'a'; move it to loop.phases.b.skills, or add 'a' to loop.skills.make_y.phase",
     ),
     "no steps budget": (
         lambda d: d.update(budgets={"chunks": 3}),
@@ -146,12 +154,19 @@ def test_static_check(name: str) -> None:
     assert err.value.one_line().startswith(message), err.value.one_line()
 
 
+def _late_read(d: dict[str, Any]) -> None:
+    """make_x (phase a) reads z, which only make_z in the later phase b writes."""
+    d["artifacts"]["z"] = {}
+    d["skills"]["make_z"] = {"fn": "noop", "writes": ["z"]}
+    d["skills"]["make_x"]["reads"] = ["z"]
+    d["phases"]["b"]["skills"] = ["make_y", "make_z"]
+
+
 def test_following_the_advice_fixes_the_error() -> None:
-    data = broken(lambda d: d["phases"]["a"].update(skills=["make_x", "make_y"]))
-    with pytest.raises(ConfigError, match="move it to loop.phases.b.skills"):
+    data = broken(_late_read)
+    with pytest.raises(ConfigError, match="move the read to loop.skills.make_x.optional"):
         build(data)
-    data["phases"]["a"]["skills"] = ["make_x"]
-    data["phases"]["b"]["skills"] = ["make_y"]
+    data["skills"]["make_x"]["optional"] = data["skills"]["make_x"].pop("reads")
     build(data)
 
 
@@ -162,8 +177,9 @@ def default_loop() -> LoopSpec:
 def test_default_loop_snapshot() -> None:
     """The compiled default machine as sorted JSON: a YAML change shows up as a readable diff."""
     snap = json.dumps(compile_loop(default_loop()).snapshot(), indent=2, sort_keys=True) + "\n"
-    if os.environ.get("UPDATE_SNAPSHOTS") or not SNAPSHOT.exists():
+    if os.environ.get("UPDATE_SNAPSHOTS"):
         SNAPSHOT.write_text(snap)
+    assert SNAPSHOT.exists(), f"{SNAPSHOT} is missing: a snapshot test without its snapshot cannot fail; run with UPDATE_SNAPSHOTS=1 once and commit it"
     assert snap == SNAPSHOT.read_text(), "compiled default loop changed: rerun with UPDATE_SNAPSHOTS=1 and review the diff"
 
 

@@ -6,12 +6,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+from engine.record.trace import TraceWriter, read_trace
 from engine.runtime.context import replay, to_prompt
 from engine.runtime.loop import AgentLoop
-from policies.schedulers import RuleScheduler
 from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
-from engine.record.trace import TraceWriter, read_trace
 from policies.planners import TemplatePlanner
+from policies.schedulers import RuleScheduler
 from tests.conftest import TOY, validated
 
 

@@ -7,14 +7,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from engine.runtime.decisions import AdvanceStage, FinishRun, RunSkill
-from engine.runtime.events import DecisionBlocked, FailureRecorded, FaultInjected, SkillRan
-from engine.runtime.faults import FaultInjector, FaultSpec
-from engine.runtime.loop import AgentLoop
 from engine.app.runner import build_loop
-from policies.schedulers import ReplayScheduler, RuleScheduler
-from engine.testing.doubles import QueueVerifier, ToyEnv, ToyExpert, ToyOracle, validate_toy_task
 from engine.record.trace import TraceWriter, read_trace
+from engine.runtime.decisions import AdvanceStage, FinishRun, RunSkill
+from engine.runtime.events import DecisionBlocked, DecisionMade, FailureRecorded, FaultInjected, SkillRan
+from engine.runtime.faults import FaultSpec, with_faults
+from engine.runtime.loop import AgentLoop
+from engine.testing.doubles import QueueVerifier, ToyEnv, ToyExpert, ToyOracle, validate_toy_task
+from engine.types import ActReply
+from policies.schedulers import ReplayScheduler, RuleScheduler
 from tests.conftest import TOY, compose, validated
 
 
@@ -46,8 +47,13 @@ class CheckedEnv(ToyEnv):
 def toy_loop(overrides: list[str] | None = None, *, verifier: Any = None, scheduler: Any = None, faults: list[dict] | None = None) -> tuple[AgentLoop, CheckedEnv]:
     v = validated(TOY + list(overrides or []))
     env = CheckedEnv(v.task)
-    injector = FaultInjector([FaultSpec(**f) for f in faults]) if faults else None
-    loop = AgentLoop(v.compiled, env, scheduler or RuleScheduler(v.compiled), actor=ToyExpert(8), verifier=verifier or ToyOracle(), planner=_planner(), faults=injector)
+    actor: Any = ToyExpert(8)
+    world: Any = env
+    if faults:
+        actor, world, injector = with_faults(actor, env, [FaultSpec(**f) for f in faults], 0)
+    loop = AgentLoop(v.compiled, world, scheduler or RuleScheduler(v.compiled), actor=actor, verifier=verifier or ToyOracle(), planner=_planner(), strict=True)
+    if faults:
+        injector.on_fire = loop.note_fault
     return loop, env
 
 
@@ -169,14 +175,27 @@ def test_failure_mapping_infra_versus_agent_and_crashing_skills() -> None:
             "loop.skills.ground_objects.failures.grounding_failed.route=null",
             "loop.skills.update_world_state.fn=scripted",
             "+loop.skills.update_world_state.params.script=[infra:sensor_down,raise,ok]",
+            "run.strict=false",
         ]
     )
+    loop.strict = False  # users' default: an unmapped crash is an infra failure and the loop goes on
     rec = Recorder()
     result = loop.run_episode(0, observers=[rec])
     failures = [(e.code, e.infra) for e in rec.of(FailureRecorded)]
     assert failures == [("grounding_failed", False), ("sensor_down", True), ("skill_exception", True)]
     assert result.stats["infra_failures"] == 2 and result.stats["agent_failures"] == 1
     assert result.reason == "finish" and result.success  # the loop went on after every failure
+
+
+def test_strict_mode_reraises_a_skills_unmapped_exception() -> None:
+    """With ``run.strict`` (on in the test suite) a bug in a skill fails the run instead of passing as infra."""
+    loop, _ = toy_loop(["loop.skills.update_world_state.fn=scripted", "+loop.skills.update_world_state.params.script=[raise]"])
+    assert loop.strict
+    with pytest.raises(RuntimeError, match="scripted crash"):
+        loop.run_episode(0)
+    # a failure the contract knows (SkillFailure / InfraFailure) is still evidence, not an exception
+    loop, _ = toy_loop(["loop.skills.update_world_state.fn=scripted", "+loop.skills.update_world_state.params.script=[infra:sensor_down,ok]"])
+    assert loop.run_episode(0).success
 
 
 def test_step_budget_ends_the_episode() -> None:
@@ -249,3 +268,75 @@ def test_every_failure_gets_its_own_recovery() -> None:
     result = loop.run_episode(0)
     assert result.stats["faults"] == {"drop_held": 2} and result.stats["routes"].get("regrasp") == 2
     assert result.stats["recoveries"] == 2 and result.success
+
+
+class LaggingActor:
+    """Answers every request with the chunk it computed for its previous request (a slow or caching server)."""
+
+    needs_world = True
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.previous: Any = None
+        self.replies = 0
+
+    def available(self) -> bool:
+        return True
+
+    def act(self, request: Any) -> Any:
+        fresh = ActReply(self.inner.act(request), request.request_id)
+        late = self.previous if self.previous is not None else ActReply(fresh.actions, request.request_id - 1)
+        self.previous = fresh
+        self.replies += 1
+        return late
+
+
+def test_a_lagging_actor_is_blocked_every_time_and_nothing_reaches_the_world() -> None:
+    """Before: η was stamped when the reply arrived, so 25 late chunks ran and 0 were blocked."""
+    v = validated(TOY)
+    env = CheckedEnv(v.task)
+    actor = LaggingActor(ToyExpert(8))
+    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=actor, verifier=ToyOracle(), planner=_planner(), strict=True)
+    rec = Recorder()
+    result = loop.run_episode(0, observers=[rec])
+    stale = [b for b in rec.of(DecisionBlocked) if b.code == "chunk_stale"]
+    assert actor.replies >= 3 and len(stale) == actor.replies
+    assert env.actions == [] and result.env_steps == 0 and not result.success
+    assert all("answers request" in b.detail for b in stale)
+
+
+def test_a_reply_to_a_request_whose_context_changed_is_stale() -> None:
+    """The chunk's η is the request's: an observation captured after the request was built makes it stale."""
+    v = validated(TOY)
+    env = CheckedEnv(v.task)
+
+    class Recapture(ToyExpert):
+        def act(self, request: Any) -> Any:  # the world is sensed again while the actor thinks
+            loop_ep = loop._episode
+            loop_ep.write("observation", env.observe(), producer="test")
+            return super().act(request)
+
+    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=Recapture(8), verifier=ToyOracle(), planner=_planner(), strict=True)
+    rec = Recorder()
+    loop.run_episode(0, observers=[rec])
+    stale = [b for b in rec.of(DecisionBlocked) if b.code == "chunk_stale"]
+    assert stale and env.actions == []
+    assert "'observation' changed or went stale since the request was built" in stale[0].detail
+
+
+def test_blocks_inside_r_act_record_the_real_admissible_set() -> None:
+    loop, _ = toy_loop(faults=[{"kind": "nan_chunk", "at_chunk": 1}])
+    rec = Recorder()
+    loop.run_episode(0, observers=[rec])
+    block = next(b for b in rec.of(DecisionBlocked) if b.code == "chunk_nonfinite")
+    decided = next(d for d in rec.of(DecisionMade) if d.step == block.step)
+    assert block.admissible == decided.admissible and "run:execute_chunk" in block.admissible
+
+
+def test_a_write_of_the_wrong_value_type_is_a_contract_violation() -> None:
+    loop, _ = toy_loop(["loop.skills.select_subgoal.fn=scripted"])  # writes a placeholder dict as 'subgoal'
+    rec = Recorder()
+    loop.run_episode(0, observers=[rec])
+    failure = next(f for f in rec.of(FailureRecorded) if f.source == "select_subgoal")
+    assert failure.code == "contract_violation"
+    assert "wrote a dict as 'subgoal', which the loop declares as type 'subgoal'" in failure.message

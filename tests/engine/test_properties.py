@@ -13,15 +13,15 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from engine.runtime.artifacts import ArtifactStore, stamp_of
 from engine.compile.compiled import CompiledLoop
-from engine.runtime.events import DecisionMade, SkillRan
-from engine.runtime.faults import FaultInjector, FaultKind, FaultSpec
-from engine.runtime.loop import AgentLoop
-from policies.schedulers import RandomParams, RandomScheduler
-from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
 from engine.record.trace import TraceWriter, read_trace
+from engine.runtime.artifacts import ArtifactStore, stamp_of
+from engine.runtime.events import DecisionMade, SkillRan
+from engine.runtime.faults import FaultKind, FaultSpec, with_faults
+from engine.runtime.loop import AgentLoop
+from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
 from policies.planners import TemplatePlanner
+from policies.schedulers import RandomParams, RandomScheduler
 from tests.conftest import TOY, validated
 
 V = validated(TOY + ["loop.budgets.steps=160"])
@@ -60,7 +60,7 @@ class Auditor:
 
     def _wrapped(self, fn: Any) -> Any:
         def audited(ctx: Any, **payload: Any) -> Any:
-            self.state = ctx._state  # noqa: SLF001 - the auditor inspects the live state on purpose
+            self.state = ctx._state
             self._check_skill(ctx)
             return fn(ctx, **payload)
 
@@ -68,7 +68,7 @@ class Auditor:
 
     def _check_skill(self, ctx: Any) -> None:
         self.skill_runs += 1
-        state, skill = ctx._state, ctx.skill  # noqa: SLF001
+        state, skill = ctx._state, ctx.skill
         if state.phase not in skill.phases or skill.name not in self.compiled.phases[state.phase].skills:
             self.violations.append(f"{skill.name} ran in phase {state.phase}")
         for kind, must in skill.reads:
@@ -118,7 +118,7 @@ class Recorder:
         self.events.append(ev)
 
 
-FAULTS = st.lists(st.sampled_from([k.value for k in FaultKind]), max_size=3)
+FAULTS = st.lists(st.sampled_from([k.value for k in FaultKind if k is not FaultKind.diverge]), max_size=3)  # the toy world cannot diverge
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -128,8 +128,9 @@ def test_no_skill_or_action_without_every_guard(seed: int, p_admissible: float, 
     env = AuditedEnv(V.task)
     env.auditor = auditor
     scheduler = RandomScheduler(V.compiled, RandomParams(p_admissible=p_admissible, p_finish=0.01), seed)
-    injector = FaultInjector([FaultSpec(kind=k, probability=0.5, times=2) for k in faults], seed)
-    loop = AgentLoop(auditor.wrap(), env, scheduler, actor=ToyExpert(8), verifier=ToyOracle(), planner=TemplatePlanner(), faults=injector)
+    actor, world, injector = with_faults(ToyExpert(8), env, [FaultSpec(kind=k, probability=0.5, times=2) for k in faults], seed)
+    loop = AgentLoop(auditor.wrap(), world, scheduler, actor=actor, verifier=ToyOracle(), planner=TemplatePlanner(), strict=True)
+    injector.on_fire = loop.note_fault
     rec = Recorder()
     loop.run_episode(seed, observers=[rec])
     assert auditor.violations == []

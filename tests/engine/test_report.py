@@ -6,10 +6,11 @@ import json
 from pathlib import Path
 from typing import Any
 
+from rich.console import Console
+
+from engine.app.config import ReportSpec
 from engine.report.report import build_report, to_markdown
 from engine.report.writer import write_report
-from engine.app.config import ReportSpec
-from rich.console import Console
 from tests.engine.test_cli import esk
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from engine.errors import EskError
-from engine.runtime.events import ArtifactWritten, EpisodeStart, SkillRan
 from engine.record.trace import TraceWriter, read_trace
+from engine.runtime.events import ArtifactWritten, EpisodeStart, SkillRan
 
 
 def test_events_are_on_disk_as_soon_as_they_happen(tmp_path: Path) -> None:

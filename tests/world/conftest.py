@@ -8,7 +8,6 @@ from typing import Any
 import pytest
 
 
-
 @pytest.fixture(scope="session")
 def world_env() -> Iterator[Callable[[str], Any]]:
     """``world_env(name)``: the task's ManipulationEnv, built once per session."""
@@ -32,16 +31,20 @@ def drive(env: Any, seed: int, *, horizon: int = 16, faults: tuple[dict[str, Any
     ``faults`` are fault specs (``engine.runtime.faults.FaultSpec`` fields). Returns success, the verdicts seen as
     ``(subgoal text, route, failure)``, the faults that fired, recoveries, env steps and the EpisodeResult.
     """
-    from engine.runtime.faults import FaultInjector, FaultSpec
+    from engine.runtime.faults import FaultSpec, with_faults
     from engine.runtime.loop import AgentLoop
-    from policies.schedulers import RuleScheduler
     from policies.components import make_expert, make_oracle
     from policies.planners import TemplatePlanner
+    from policies.schedulers import RuleScheduler
     from tests.conftest import validated
 
     v = validated([f"task={env.task_name}", f"actor.horizon={horizon}", f"loop.budgets.recoveries={max_recoveries}"])
-    injector = FaultInjector([FaultSpec(**f) for f in faults], seed) if faults else None
-    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=make_expert(v.params["actor"], env), verifier=make_oracle(v.params["verifier"], env), planner=TemplatePlanner(), faults=injector)
+    actor, world, injector = make_expert(v.params["actor"], env), env, None
+    if faults:
+        actor, world, injector = with_faults(actor, env, [FaultSpec(**f) for f in faults], seed)
+    loop = AgentLoop(v.compiled, world, RuleScheduler(v.compiled), actor=actor, verifier=make_oracle(v.params["verifier"], env), planner=TemplatePlanner(), strict=True)
+    if injector is not None:
+        injector.on_fire = loop.note_fault
     events: list[Any] = []
     result = loop.run_episode(seed, observers=[_Collect(events)])
     verdicts = [(e.summary["text"], e.summary["route"], e.summary["failure"]) for e in events if e.type == "artifact" and e.kind == "verification"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.runtime.components import EnvAdapter
 from engine.errors import InfraFailure
+from engine.runtime.components import EnvAdapter
 from envs.task_spec import task_entities
 from envs.tasks import load_task, task_names
 
@@ -25,7 +25,7 @@ def test_builds_resets_steps_and_evaluates(world_env, name):
     env.reset(0)
     assert env.steps == 0 and env.action_spec.shape == (9,)
     assert np.all(env.action_spec.minimum < 0) and np.all(env.action_spec.maximum > 0)
-    obs = env.observe()
+    obs = env.observe().data
     assert obs and all(np.all(np.isfinite(v)) for v in obs.values())
     rng = np.random.default_rng(0)
     for _ in range(5):
@@ -67,7 +67,7 @@ def test_vision_adds_camera_images():
 
     env = make_env("put_box_in_zone", vision=True, image_size=64)
     env.reset(0)
-    image = env.observe()["front_close"]
+    image = env.observe().data["front_close"]
     assert image.dtype == np.uint8 and image.shape == (64, 64, 3)
     assert image.std() > 5  # a rendered scene, not a blank frame
     env.close()
@@ -107,10 +107,10 @@ def test_cue_is_shown_only_at_the_start_and_names_a_zone(world_env):
         zone = world.aliases["cued_zone"]
         picked.add(zone)
         colour = np.array(load_task("cued_zone").scene.regions[zone].rgba[:3])
-        assert np.allclose(env.observe()["cue/rgb"], colour)
+        assert np.allclose(env.observe().data["cue/rgb"], colour)
         for _ in range(9):
             env.step(np.zeros(9))
-        assert np.allclose(env.observe()["cue/rgb"], 0.0)
+        assert np.allclose(env.observe().data["cue/rgb"], 0.0)
     assert picked == {"red_zone", "blue_zone"}
 
 

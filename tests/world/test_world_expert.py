@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.runtime.components import Actor, ActRequest, Subgoal
+from engine.runtime.components import Actor
+from engine.types import ActRequest, Subgoal
 from envs.tasks import task_names
 from policies.expert import ScriptedExpert
 

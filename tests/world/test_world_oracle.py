@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.runtime.components import ActRequest, Subgoal, Verdict, Verifier, VerifyRequest
+from engine.runtime.components import Verifier
+from engine.types import ActRequest, Subgoal, Verdict, VerifyRequest
 from policies.expert import ScriptedExpert
 from policies.oracle import FAILURES, OracleVerifier
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from engine.runtime.components import Subgoal
 from engine.errors import ConfigError
+from engine.types import Subgoal
 from envs import predicates
 from envs.task_spec import task_entities, validate_task
 from envs.tasks import TASK_DIR, load_task, task_names

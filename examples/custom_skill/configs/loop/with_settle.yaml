@@ -9,7 +9,6 @@ artifacts:
   motion: {depends_on: [observation], doc: "how fast the objects still move"}
 skills:
   settle_check:
-    phase: verify
     fn: settle_check
     reads: [observation]
     writes: [motion]
