@@ -14,24 +14,7 @@ from engine.plugins import load_all
 
 load_all()
 
-TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
-
-
-def compose(overrides: list[str] | None = None) -> dict[str, Any]:
-    """The resolved config dict for ``overrides``, composed exactly as ``esk`` composes it."""
-    from engine.app.config import compose as compose_config
-
-    overrides = list(overrides or [])
-    if not any(o.startswith(("run.strict=", "+run.strict=")) for o in overrides):
-        overrides.append("run.strict=true")  # the suite fails on a skill's unmapped exception
-    return compose_config(overrides)
-
-
-def validated(overrides: list[str] | None = None) -> Any:
-    """Compose and validate."""
-    from engine.app.config import validate_config
-
-    return validate_config(compose(overrides))
+from tests.helpers import TOY, validated
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ import pytest
 
 from engine.record.trace import read_trace
 from engine.registry import SKILLS
-from tests.engine.test_cli import esk
+from tests.helpers import esk
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

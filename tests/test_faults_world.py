@@ -10,7 +10,7 @@ import pytest
 
 from engine.app.runner import build_loop
 from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked
-from tests.conftest import validated
+from tests.helpers import validated
 
 
 def episode(task: str, fault: str, seed: int = 0) -> tuple[Any, list[Any], list[np.ndarray]]:

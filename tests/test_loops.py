@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from engine.app.runner import build_loop
-from tests.conftest import TOY, validated
+from tests.helpers import TOY, validated
 
 LOOPS = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "loop").glob("*.yaml"))
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.engine.test_cli import esk
+from tests.helpers import esk
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 DROP = "faults=[{kind: drop_held, on_verb: carry, chunk_on_subgoal: 1}]"

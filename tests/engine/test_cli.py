@@ -3,35 +3,19 @@
 from __future__ import annotations
 
 import ast
-import contextlib
-import io
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from hydra.core.global_hydra import GlobalHydra
 
-from engine.app.cli import main
 from engine.record.trace import read_trace
+from tests.helpers import esk
 
 ROOT = Path(__file__).resolve().parents[2]
 ESK = str(Path(sys.executable).parent / "esk")
 TOY = ["+experiment=toy"]
-
-
-def esk(*args: str) -> tuple[int, str, str]:
-    """Run ``esk ARGS`` in-process; return (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            main(list(args))
-        except SystemExit as e:
-            code = int(e.code or 0)
-    GlobalHydra.instance().clear()
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_check_prints_the_contract_table() -> None:

@@ -14,7 +14,7 @@ from engine.app.config import validate_model
 from engine.compile.compiler import compile_loop
 from engine.errors import ConfigError
 from engine.spec.loop import LoopSpec
-from tests.conftest import compose
+from tests.helpers import compose
 
 SNAPSHOT = Path(__file__).parent.parent / "snapshots" / "default_loop.json"
 

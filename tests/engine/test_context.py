@@ -10,16 +10,14 @@ from engine.record.trace import TraceWriter, read_trace
 from engine.runtime.context import replay, to_prompt
 from engine.runtime.loop import AgentLoop
 from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
-from policies.planners import TemplatePlanner
-from policies.schedulers import RuleScheduler
-from tests.conftest import TOY, validated
+from tests.helpers import TOY, Wrapped, planner, scheduler, validated
 
 
-class Recording(RuleScheduler):
+class Recording(Wrapped):
     """A rule scheduler that also records the context it was shown at every step."""
 
     def __init__(self, compiled: Any) -> None:
-        super().__init__(compiled)
+        super().__init__(scheduler("rule", compiled))
         self.contexts: list[dict[str, Any]] = []
 
     def propose(self, view: Any) -> Any:
@@ -30,7 +28,7 @@ class Recording(RuleScheduler):
 def run(tmp_path: Path, overrides: list[str] | None = None) -> tuple[Recording, Path, Any]:
     v = validated(TOY + list(overrides or []))
     sched = Recording(v.compiled)
-    loop = AgentLoop(v.compiled, ToyEnv(v.task), sched, actor=ToyExpert(8), verifier=ToyOracle(), planner=TemplatePlanner())
+    loop = AgentLoop(v.compiled, ToyEnv(v.task), sched, actor=ToyExpert(8), verifier=ToyOracle(), planner=planner())
     path = tmp_path / "t.jsonl"
     writer = TraceWriter(path)
     loop.run_episode(3, observers=[writer])

@@ -15,21 +15,7 @@ from engine.runtime.faults import FaultSpec, with_faults
 from engine.runtime.loop import AgentLoop
 from engine.testing.doubles import QueueVerifier, ToyEnv, ToyExpert, ToyOracle, validate_toy_task
 from engine.types import ActReply
-from policies.schedulers import ReplayScheduler, RuleScheduler
-from tests.conftest import TOY, compose, validated
-
-
-class Recorder:
-    """Keeps every event."""
-
-    def __init__(self) -> None:
-        self.events: list[Any] = []
-
-    def on_event(self, ev: Any) -> None:
-        self.events.append(ev)
-
-    def of(self, cls: type) -> list[Any]:
-        return [e for e in self.events if isinstance(e, cls)]
+from tests.helpers import TOY, Recorder, Wrapped, compose, planner, scheduler, validated
 
 
 class CheckedEnv(ToyEnv):
@@ -51,16 +37,14 @@ def toy_loop(overrides: list[str] | None = None, *, verifier: Any = None, schedu
     world: Any = env
     if faults:
         actor, world, injector = with_faults(actor, env, [FaultSpec(**f) for f in faults], 0)
-    loop = AgentLoop(v.compiled, world, scheduler or RuleScheduler(v.compiled), actor=actor, verifier=verifier or ToyOracle(), planner=_planner(), strict=True)
+    loop = AgentLoop(v.compiled, world, scheduler or globals()["scheduler"]("rule", v.compiled), actor=actor, verifier=verifier or ToyOracle(), planner=_planner(), strict=True)
     if faults:
         injector.on_fire = loop.note_fault
     return loop, env
 
 
 def _planner() -> Any:
-    from policies.planners import TemplatePlanner
-
-    return TemplatePlanner()
+    return planner()
 
 
 @pytest.mark.parametrize("task", ["toy_pick", "toy_sort"])
@@ -158,7 +142,14 @@ def test_replayed_decisions_are_guarded_with_typed_codes() -> None:
         "not a decision",
         FinishRun("done"),
     ]
-    loop, env = toy_loop(scheduler=ReplayScheduler(decisions))  # type: ignore[arg-type]
+    class Replay:  # proposes the list as given, junk included
+        def __init__(self) -> None:
+            self.queue = list(decisions)
+
+        def propose(self, view: Any) -> Any:
+            return self.queue.pop(0) if self.queue else FinishRun()
+
+    loop, env = toy_loop(scheduler=Replay())
     rec = Recorder()
     result = loop.run_episode(0, observers=[rec])
     assert [e.code for e in rec.of(DecisionBlocked)] == ["exit_unmet", "not_admissible", "wrong_phase", "missing_input", "bad_payload", "unknown_skill", "invalid_decision"]
@@ -205,14 +196,14 @@ def test_step_budget_ends_the_episode() -> None:
 
 
 def test_a_scheduler_that_fails_ends_the_episode_as_infrastructure(tmp_path: Any) -> None:
-    class Down(RuleScheduler):
+    class Down(Wrapped):
         def propose(self, view: Any) -> Any:
             if view.step == 12:
                 raise ConnectionError("policy server unreachable")
             return super().propose(view)
 
     v = validated(TOY)
-    loop, _ = toy_loop(scheduler=Down(v.compiled))
+    loop, _ = toy_loop(scheduler=Down(scheduler("rule", v.compiled)))
     writer = TraceWriter(tmp_path / "t.jsonl")
     result = loop.run_episode(0, observers=[writer])
     writer.close()
@@ -296,7 +287,7 @@ def test_a_lagging_actor_is_blocked_every_time_and_nothing_reaches_the_world() -
     v = validated(TOY)
     env = CheckedEnv(v.task)
     actor = LaggingActor(ToyExpert(8))
-    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=actor, verifier=ToyOracle(), planner=_planner(), strict=True)
+    loop = AgentLoop(v.compiled, env, scheduler("rule", v.compiled), actor=actor, verifier=ToyOracle(), planner=_planner(), strict=True)
     rec = Recorder()
     result = loop.run_episode(0, observers=[rec])
     stale = [b for b in rec.of(DecisionBlocked) if b.code == "chunk_stale"]
@@ -316,7 +307,7 @@ def test_a_reply_to_a_request_whose_context_changed_is_stale() -> None:
             loop_ep.write("observation", env.observe(), producer="test")
             return super().act(request)
 
-    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=Recapture(8), verifier=ToyOracle(), planner=_planner(), strict=True)
+    loop = AgentLoop(v.compiled, env, scheduler("rule", v.compiled), actor=Recapture(8), verifier=ToyOracle(), planner=_planner(), strict=True)
     rec = Recorder()
     loop.run_episode(0, observers=[rec])
     stale = [b for b in rec.of(DecisionBlocked) if b.code == "chunk_stale"]

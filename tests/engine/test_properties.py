@@ -20,9 +20,7 @@ from engine.runtime.events import DecisionMade, SkillRan
 from engine.runtime.faults import FaultKind, FaultSpec, with_faults
 from engine.runtime.loop import AgentLoop
 from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
-from policies.planners import TemplatePlanner
-from policies.schedulers import RandomParams, RandomScheduler
-from tests.conftest import TOY, validated
+from tests.helpers import TOY, Recorder, planner, scheduler, validated
 
 V = validated(TOY + ["loop.budgets.steps=160"])
 
@@ -110,13 +108,6 @@ class AuditedEnv(ToyEnv):
         super().step(action)
 
 
-class Recorder:
-    def __init__(self) -> None:
-        self.events: list[Any] = []
-
-    def on_event(self, ev: Any) -> None:
-        self.events.append(ev)
-
 
 FAULTS = st.lists(st.sampled_from([k.value for k in FaultKind if k is not FaultKind.diverge]), max_size=3)  # the toy world cannot diverge
 
@@ -127,9 +118,9 @@ def test_no_skill_or_action_without_every_guard(seed: int, p_admissible: float, 
     auditor = Auditor(V.compiled)
     env = AuditedEnv(V.task)
     env.auditor = auditor
-    scheduler = RandomScheduler(V.compiled, RandomParams(p_admissible=p_admissible, p_finish=0.01), seed)
+    sched = scheduler("random", V.compiled, seed, p_admissible=p_admissible, p_finish=0.01)
     actor, world, injector = with_faults(ToyExpert(8), env, [FaultSpec(kind=k, probability=0.5, times=2) for k in faults], seed)
-    loop = AgentLoop(auditor.wrap(), world, scheduler, actor=actor, verifier=ToyOracle(), planner=TemplatePlanner(), strict=True)
+    loop = AgentLoop(auditor.wrap(), world, sched, actor=actor, verifier=ToyOracle(), planner=planner(), strict=True)
     injector.on_fire = loop.note_fault
     rec = Recorder()
     loop.run_episode(seed, observers=[rec])
@@ -149,8 +140,8 @@ def _normal(data: Any) -> Any:
 @given(seed=st.integers(0, 10_000))
 def test_trace_round_trips(tmp_path: Path, seed: int) -> None:
     env = ToyEnv(V.task)
-    scheduler = RandomScheduler(V.compiled, RandomParams(p_admissible=0.8), seed)
-    loop = AgentLoop(V.compiled, env, scheduler, actor=ToyExpert(8), verifier=ToyOracle(), planner=TemplatePlanner())
+    sched = scheduler("random", V.compiled, seed, p_admissible=0.8)
+    loop = AgentLoop(V.compiled, env, sched, actor=ToyExpert(8), verifier=ToyOracle(), planner=planner())
     rec = Recorder()
     path = tmp_path / f"trace_{seed}.jsonl"
     writer = TraceWriter(path, inline_max=4)  # small: exercise the array sidecar too

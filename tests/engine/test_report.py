@@ -11,7 +11,7 @@ from rich.console import Console
 from engine.app.config import ReportSpec
 from engine.report.report import build_report, to_markdown
 from engine.report.writer import write_report
-from tests.engine.test_cli import esk
+from tests.helpers import esk
 
 
 def row(seed: int, success: bool, **extra: Any) -> dict[str, Any]:

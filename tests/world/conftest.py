@@ -36,7 +36,7 @@ def drive(env: Any, seed: int, *, horizon: int = 16, faults: tuple[dict[str, Any
     from policies.components import make_expert, make_oracle
     from policies.planners import TemplatePlanner
     from policies.schedulers import RuleScheduler
-    from tests.conftest import validated
+    from tests.helpers import validated
 
     v = validated([f"task={env.task_name}", f"actor.horizon={horizon}", f"loop.budgets.recoveries={max_recoveries}"])
     actor, world, injector = make_expert(v.params["actor"], env), env, None
