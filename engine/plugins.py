@@ -18,8 +18,6 @@ from engine.errors import EskError
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
 
-#: Modules whose import registers the built-in skills, predicates, effects, schedulers and components.
-BUILTIN_MODULES = ("phases", "skills", "policies.schedulers", "engine.testing.doubles", "policies.components", "envs.registration")
 ENTRY_POINT_GROUP = "embodiedskills.plugins"
 ENV_VAR = "ESK_PLUGINS"
 

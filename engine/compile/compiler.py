@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
+from engine.compile.machine import build_machine, dispatch_table
 from engine.compile.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
 from engine.errors import ConfigError, unknown_name
 from engine.registry import EFFECTS, PREDICATES, SKILLS
@@ -49,7 +50,8 @@ def compile_loop(spec: LoopSpec, path: str = "loop") -> CompiledLoop:
     _check_reachable(start, order, edges, path)
     _check_bounded(edges, path)
     _check_producer_order(spec, start, phases, skills, routes, edges, path)
-    dispatch = {(e.source, e.trigger): e.dest for e in edges}
+    states = order + tuple(sorted({e.dest for e in edges} - set(order)))
+    dispatch = dispatch_table(build_machine(states, start, edges))
     return CompiledLoop(spec, order, start, phases, skills, routes, edges, dag, dict(spec.budgets), finish_requires, spec.roles, value_types, dispatch)
 
 

@@ -42,8 +42,6 @@ class BlockCode(str, Enum):
     chunk_bounds = "chunk_bounds"  # outside the action bounds
 
 
-#: The verifier route set V of the paper (eq. 9). Loops may declare more routes (e.g. retry, abort).
-VERIFIER_ROUTES = ("advance", "continue", "reobserve", "replan", "recover", "finish")
 
 
 @dataclass(frozen=True, slots=True)
