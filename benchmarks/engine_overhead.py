@@ -37,6 +37,8 @@ TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 def noop_loop(cfg: dict[str, Any]) -> dict[str, Any]:
     """The default loop with every skill replaced by a no-op; verify advances, recover retries."""
     loop = cfg["loop"]
+    for art in loop["artifacts"].values():
+        art["type"] = "any"  # no-op skills write placeholders
     for skill in loop["skills"].values():
         skill["fn"] = "noop"
         skill["params"] = {"horizon": 1} if skill.get("chunk") else {}

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import subprocess
 import sys
@@ -14,30 +12,15 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 ESK = str(Path(sys.executable).parent / "esk")
-TOY = ["+experiment=toy"]
 Result = tuple[int, str, str]
-
-
-def _esk(*args: str) -> Result:
-    from hydra.core.global_hydra import GlobalHydra
-
-    from engine.app.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            main(list(args))
-        except SystemExit as e:
-            code = int(e.code or 0)
-    GlobalHydra.instance().clear()
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture
 def esk() -> Callable[..., Result]:
     """``esk(*args)``: run the CLI in-process; (exit code, stdout, stderr)."""
-    return _esk
+    from tests.helpers import esk as run
+
+    return run
 
 
 @pytest.fixture
