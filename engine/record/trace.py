@@ -22,6 +22,7 @@ import orjson
 from engine.errors import EskError
 from engine.record.values import SUMMARY_STR, decode, encode
 from engine.runtime.events import (
+    EVENT_TYPES,
     SCHEMA_VERSION,
     ArtifactWritten,
     DecisionBlocked,
@@ -39,7 +40,10 @@ log.addHandler(logging.NullHandler())
 #: What a redacted secret reads as in traces and summaries.
 REDACTED = "<redacted>"
 
-_OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS | orjson.OPT_NON_STR_KEYS | orjson.OPT_APPEND_NEWLINE
+_PLAIN = orjson.OPT_NON_STR_KEYS | orjson.OPT_APPEND_NEWLINE
+_OPTIONS = _PLAIN | orjson.OPT_PASSTHROUGH_DATACLASS
+#: ``{"type":"…",`` per event class: orjson writes a dataclass's fields, not its ClassVar ``type``.
+_PREFIX = {cls: b'{"type":' + orjson.dumps(cls.type) + b"," for cls in EVENT_TYPES.values()}
 #: Events that start a decision: the events before them are a finished decision and go to disk.
 _BOUNDARY = (DecisionMade, DecisionBlocked, EpisodeStart, EpisodeEnd)
 
@@ -74,7 +78,14 @@ class TraceWriter:
         if isinstance(event, _BOUNDARY) and self._lines:
             self.flush()
         try:
-            line = orjson.dumps(event, default=self._default, option=_OPTIONS)
+            prefix = _PREFIX.get(type(event))
+            if prefix is None or type(event) is ArtifactWritten:  # values: dataclasses tagged with their type, arrays to the sidecar
+                data = event.to_dict()
+                if type(event) is ArtifactWritten and not self.values:
+                    data["value"] = None
+                line = orjson.dumps(data, default=self._default, option=_OPTIONS)
+            else:  # every other event is plain data: orjson writes the (slots) dataclass itself
+                line = prefix + orjson.dumps(event, default=self._default, option=_PLAIN)[1:]
         except TypeError:  # a key orjson cannot write (a tuple), a lone surrogate: the slow, general path
             line = self._slow_line(event)
         for secret, mask in self._redact:
