@@ -317,6 +317,11 @@ def main(argv: list[str] | None = None) -> None:
     except EskError as e:
         die(EXIT_CONFIG, f"esk: config error: {e}")
     flags, overrides = split_args(rest)
+    if "--experimental-rerun" in flags:
+        die(
+            EXIT_CONFIG,
+            "esk: --experimental-rerun is not supported: it unpickles a file; rerun with the run's overrides (.hydra/overrides.yaml)",
+        )
     if verb == "report" and overrides and "=" not in overrides[0]:
         overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
     quiet = _QUIET if verb in ("check", "graph", "report") else []

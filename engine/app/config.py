@@ -55,7 +55,9 @@ class RunSpec(Strict):
     episodes: PositiveInt = Field(1, le=MAX_EPISODES, description=f"at most {MAX_EPISODES:,} per run dir (sweep seeds for more)")
     progress: bool | None = Field(None, description="rich progress display; default: when stdout is a terminal")
     resume: bool = Field(True, description="skip episodes a previous run in the same dir completed")
-    strict: bool = Field(False, description="re-raise a skill's exception that its contract does not map (bugs fail loudly; on in the test suite)")
+    strict: bool = Field(
+        False, description="re-raise a skill's exception that its contract does not map (bugs fail loudly; on in the test suite)"
+    )
     trace: TraceSpec = TraceSpec()
 
 

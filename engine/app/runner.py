@@ -89,8 +89,19 @@ def build_loop(v: Validated, observers: Iterable[Any] = (), env: Any = None) -> 
     if v.app.faults:
         actor, env, c.faults = with_faults(actor, env, list(v.app.faults), v.app.seed)
     timers: Counter[str] = Counter()
-    timed = {k: Timed(x, timers, k) if x is not None else None for k, x in (("actor", actor), ("verifier", c.verifier), ("planner", c.planner))}
-    loop = AgentLoop(v.compiled, TimedEnv(env, timers, "env"), c.scheduler, observers=list(observers), strict=v.app.run.strict, timers=timers, action_spec=action_spec, **timed)
+    timed = {
+        k: Timed(x, timers, k) if x is not None else None for k, x in (("actor", actor), ("verifier", c.verifier), ("planner", c.planner))
+    }
+    loop = AgentLoop(
+        v.compiled,
+        TimedEnv(env, timers, "env"),
+        c.scheduler,
+        observers=list(observers),
+        strict=v.app.run.strict,
+        timers=timers,
+        action_spec=action_spec,
+        **timed,
+    )
     if c.faults is not None:
         c.faults.on_fire = loop.note_fault
     return loop, c

@@ -157,3 +157,13 @@ def test_presets_keep_what_they_need(esk, config_dir) -> None:
     code, out, err = esk("check", "--config-dir", str(root), "+experiment=mine")
     assert code == 0, err
     assert "task 'place_brick'" in out
+
+
+def test_hydra_rerun_from_a_pickle_is_refused(esk, tmp_path: Path) -> None:
+    """Hydra's --experimental-rerun unpickles config.pickle: code from a file. esk refuses it."""
+    (tmp_path / "config.pickle").write_bytes(b"not read")
+    code, _, err = esk("run", "--experimental-rerun", str(tmp_path / "config.pickle"))
+    assert code == 2
+    assert (
+        err == "esk: --experimental-rerun is not supported: it unpickles a file; rerun with the run's overrides (.hydra/overrides.yaml)\n"
+    )

@@ -120,3 +120,63 @@ def test_sweep_workers_die_with_their_parent(tmp_path: Path) -> None:
     for w in survivors:
         os.kill(w, signal.SIGKILL)  # leave nothing behind, then fail
     assert survivors == []
+
+
+KILL_AT_DECISION = """
+import os, signal, sys
+from engine.app.config import compose, validate_config
+from engine.app.runner import build_loop
+from engine.plugins import load_all
+from engine.record.trace import TraceWriter
+from engine.runtime.events import DecisionMade
+
+load_all()
+loop, _ = build_loop(validate_config(compose(["+experiment=toy"])))
+n = int(sys.argv[2])
+
+
+class KillAt:
+    seen = 0
+
+    def on_event(self, ev):
+        if isinstance(ev, DecisionMade):
+            KillAt.seen += 1
+            if KillAt.seen == n:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+
+writer = TraceWriter(sys.argv[1])
+loop.run_episode(3, observers=[writer] + ([KillAt()] if n else []))
+writer.close()
+"""
+
+
+def timeless(data: object) -> object:
+    """An event without its timings (the only thing two runs of one seed differ in)."""
+    if isinstance(data, dict):
+        return {k: timeless(v) for k, v in data.items() if k not in ("seconds", "wall_s", "time_s")}
+    return [timeless(v) for v in data] if isinstance(data, list) else data
+
+
+def test_sigkill_loses_at_most_the_decision_being_made(tmp_path: Path) -> None:
+    """Killed as decision 12 starts: the trace on disk is exactly the complete trace up to decision 12."""
+    full, killed = tmp_path / "full" / "t.jsonl", tmp_path / "killed" / "t.jsonl"
+    for path, n in ((full, 0), (killed, 12)):
+        proc = subprocess.run(
+            [sys.executable, "-c", KILL_AT_DECISION, str(path), str(n)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=DEADLINE_S,
+            check=False,
+        )
+        assert proc.returncode == (-signal.SIGKILL if n else 0), proc.stderr
+    lines = [timeless(json.loads(x)) for x in full.read_text().splitlines()]
+    decisions = [i for i, event in enumerate(lines) if event["type"] == "decision"]
+    on_disk = [timeless(json.loads(x)) for x in killed.read_text().splitlines()]
+    assert on_disk == lines[: decisions[11]]  # everything before decision 12, nothing torn
+    trace = read_trace(killed)
+    assert not trace.truncated and trace.end is None
+    sidecar = killed.with_suffix(".arrays").read_bytes()
+    assert full.with_suffix(".arrays").read_bytes().startswith(sidecar)  # every array a line on disk references is there
+    assert all(trace.value(e) is not None for e in trace.events if e.type == "artifact")
