@@ -4,7 +4,7 @@
   loses at most the episode that was running; a torn last line is skipped). Its first line names the
   config hash. This is what a resume reads.
 - ``summary.json``: header, aggregates and every row; written atomically at the start, then at most about
-  once a second (and never more than ~5% of the run's time), and at the end — so its cost per episode stays
+  once a second (and never more than ~2% of the run's time), and at the end — so its cost per episode stays
   flat however long the run is.
 - ``.esk.lock``: an exclusive ``flock`` held while a process writes the dir; a second writer is refused
   (the kernel drops the lock when the holder dies, however it dies).
@@ -20,6 +20,7 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -148,12 +149,13 @@ class RunDir:
         self._rows.write(json.dumps(row, default=str) + "\n")
         self._rows.flush()
 
-    def write_summary(self, summary: dict[str, Any], *, force: bool = False) -> None:
-        """summary.json, unless it was written less than ~1 s ago (or 20x its own cost): see the module doc."""
+    def write_summary(self, summary: Callable[[], dict[str, Any]], *, force: bool = False) -> None:
+        """summary.json (built by ``summary()`` only when written), unless it was written less than ~1 s ago
+        or 50x its own cost ago: see the module doc."""
         now = time.perf_counter()
-        if not force and now - self._last_write < max(1.0, 20 * self._write_cost):
+        if not force and now - self._last_write < max(1.0, 50 * self._write_cost):
             return
-        write_json(self.path / SUMMARY, summary)
+        write_json(self.path / SUMMARY, summary())
         self._last_write = time.perf_counter()
         self._write_cost = self._last_write - now
 

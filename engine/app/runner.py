@@ -173,7 +173,7 @@ def run_episodes(
             if on_episode and i < requested:
                 on_episode(rows[i], True)
         rd.start()
-        rd.write_summary(totals.summary(header, rows, requested), force=True)
+        rd.write_summary(lambda: totals.summary(header, rows, requested), force=True)
         todo = [i for i in range(requested) if i not in rows]
         if todo:
             loop, _ = build_loop(v, observers, env=warm_env(v, resolved))
@@ -185,11 +185,11 @@ def run_episodes(
                 rd.append(row)
                 rows[i] = row
                 totals.add(row)
-                rd.write_summary(totals.summary(header, rows, requested))
+                rd.write_summary(lambda: totals.summary(header, rows, requested))
                 if on_episode:
                     on_episode(row, False)
         summary = totals.summary(header, rows, requested)
-        rd.write_summary(summary, force=True)
+        rd.write_summary(lambda: summary, force=True)
         return summary
     finally:
         rd.release()
