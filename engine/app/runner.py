@@ -216,7 +216,9 @@ def warm_env(v: Validated, resolved: dict[str, Any]) -> Any:
     """The env for this config's env and task, built once per process and reused across runs (and sweep jobs)."""
     key = json.dumps([resolved.get("env"), resolved.get("task")], sort_keys=True, default=str)
     env = _WARM.pop(key, None)
-    if env is None:
+    if env is not None:
+        log.info("reusing the env built in this process for task %s", v.app.task.get("name"))
+    else:
         env = _make(ENVS, v, "env", v.task)
         if len(_WARM) >= _WARM_MAX:
             _close(_WARM.pop(next(iter(_WARM))))

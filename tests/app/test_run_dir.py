@@ -117,3 +117,14 @@ def test_oc_env_values_never_reach_the_outputs(esk, tmp_path: Path, monkeypatch)
     assert json.loads((tmp_path / "summary.json").read_text())["instruction"] == "pick <redacted>"
     header = json.loads((tmp_path / "traces" / "episode_0000.jsonl").read_text().splitlines()[0])
     assert header["instruction"] == "pick <redacted>"
+
+
+def test_envs_stay_built_across_runs_of_a_process() -> None:
+    """A sweep worker runs many jobs: the env of a task is built once per process (and a new task gets its own)."""
+    from engine.app.runner import warm_env
+    from tests.helpers import compose, validated
+
+    pick, sort = (["+experiment=toy"], ["+experiment=toy", "task=toy_sort"])
+    first = warm_env(validated(pick), compose(pick))
+    assert warm_env(validated([*pick, "seed=9", "run.episodes=3"]), compose([*pick, "seed=9", "run.episodes=3"])) is first
+    assert warm_env(validated(sort), compose(sort)) is not first
