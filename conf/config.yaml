@@ -29,6 +29,12 @@ graph:
   out: null
   overlay: null    # a run or sweep dir: label transitions with visit counts from its traces
 
+serve:             # `esk serve actor=expert|learned`: our actor behind the OpenPI websocket protocol
+  host: 127.0.0.1  # loopback unless you mean it (0.0.0.0 listens on every interface)
+  port: 8000       # 0: any free port (printed)
+  api_key_env: null  # name of an environment variable holding the API key clients must send
+  max_frame_mb: 64   # larger frames are refused
+
 report:
   dir: null        # `esk report DIR` sets it
   out: null        # default: DIR/report

@@ -96,6 +96,7 @@ class AppConfig(Strict):
     ablation: dict[str, Any] = Field({}, description="which ablation this config is (set by conf/ablation)")
     experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
     report: ReportSpec = ReportSpec()
+    serve: dict[str, Any] = Field({}, description="settings of `esk serve` (validated by the package that serves)")
 
 
 @dataclass(frozen=True)

@@ -171,9 +171,28 @@ class EpisodeEnd(Event):
     stats: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass(slots=True)
+class ModelCalled(Event):
+    """A call a component made to a model behind it (a policy server, a VLM): the audit trail.
+
+    ``request`` summarises what was asked (arrays by shape, prompts as text), ``reply`` is the raw answer
+    (cut when long), ``error`` the failure code when the call failed or its reply was unusable.
+    """
+
+    type: ClassVar[str] = "model_call"
+    component: str = ""
+    model: str = ""
+    request: dict[str, Any] = field(default_factory=dict)
+    reply: Any = None
+    seconds: float = 0.0
+    tokens: dict[str, int] = field(default_factory=dict)
+    attempts: int = 1
+    error: str | None = None
+
+
 EVENT_TYPES: dict[str, type[Event]] = {
     cls.type: cls
-    for cls in (EpisodeStart, DecisionMade, DecisionBlocked, SkillRan, ArtifactWritten, ArtifactDiscarded, Invalidated, ChunkExecuted, FaultInjected, FailureRecorded, PhaseChanged, EpisodeEnd)
+    for cls in (EpisodeStart, DecisionMade, DecisionBlocked, SkillRan, ArtifactWritten, ArtifactDiscarded, Invalidated, ChunkExecuted, FaultInjected, FailureRecorded, PhaseChanged, EpisodeEnd, ModelCalled)
 }
 _FIELDS: dict[type[Event], tuple[str, ...]] = {cls: tuple(f.name for f in dataclasses.fields(cls)) for cls in EVENT_TYPES.values()}
 

@@ -8,6 +8,7 @@ mapping; infrastructure failures are kept apart. Every step is an event for the 
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 import traceback
@@ -35,6 +36,7 @@ from engine.runtime.events import (
     FailureRecorded,
     FaultInjected,
     Invalidated,
+    ModelCalled,
     PhaseChanged,
     SkillRan,
 )
@@ -170,6 +172,9 @@ class AgentLoop:
         self.env_view = EnvView(self)
         self._observers: list[Any] = []
         self._state: EpisodeState | None = None
+        for role, component in (("scheduler", scheduler), ("actor", actor), ("verifier", verifier), ("planner", planner)):
+            if hasattr(component, "bind_trace"):  # components that call models report each call (the audit trail)
+                component.bind_trace(functools.partial(self._model_called, role))
 
     # ------------------------------------------------------------ episode
 
@@ -427,6 +432,10 @@ class AgentLoop:
         if fired and self._state is not None:
             self._emit(FaultInjected(self._state.step, kind=fired[0], detail=fired[1]))
         return value
+
+    def _model_called(self, component: str, record: dict[str, Any]) -> None:
+        """Announce one call a component made to a model (a ``model_call`` event)."""
+        self._emit(ModelCalled(self._state.step if self._state is not None else 0, component=component, **record))
 
     def _emit(self, event: Event) -> None:
         for obs in self._observers:
