@@ -91,6 +91,8 @@ class OpenPIActor(Recorder):
             self._next_id += 1
             rid = self._next_id
         t0 = time.perf_counter()
+        if not self.metadata:
+            self.available()  # what to send depends on the metadata (a failure here is retried below)
         summary: dict[str, Any] = {"request_id": rid, "horizon": request.horizon}
         try:
             frame = packb(self._observation(request, rid))
@@ -148,7 +150,8 @@ class OpenPIActor(Recorder):
             except TimeoutError:
                 raise RemoteError("remote_timeout", f"no reply within {self.params.timeout_s} s", True) from None
             except websockets.exceptions.ConnectionClosed as e:
-                code = "remote_protocol" if e.rcvd is not None and e.rcvd.code == 1009 else "remote_closed"
+                too_big = any(f is not None and f.code == 1009 for f in (e.rcvd, e.sent))  # a frame over a size limit
+                code = "remote_protocol" if too_big else "remote_closed"
                 raise RemoteError(code, f"connection closed ({e})", code == "remote_closed") from None
             if isinstance(message, str):
                 raise RemoteError("remote_error", f"the server reported an error: {message[:500]}", False)
@@ -188,6 +191,7 @@ class OpenPIActor(Recorder):
                 compression=None,
                 proxy=None,
                 additional_headers={"Authorization": f"Api-Key {key}"} if key else None,
+                **_LEGACY,
             )
             try:
                 metadata = unpackb(ws.recv(timeout=p.connect_timeout_s))
