@@ -14,8 +14,13 @@ from remote.world import decode_world, encode_world
 
 
 def test_arrays_and_scalars_round_trip_with_the_upstream_codec() -> None:
-    obs = {"observation/state": np.arange(8, dtype=np.float32), "observation/image": np.zeros((4, 4, 3), np.uint8), "prompt": "lift the brick",
-           "scale": np.float32(0.5), "esk/request_id": 7}
+    obs = {
+        "observation/state": np.arange(8, dtype=np.float32),
+        "observation/image": np.zeros((4, 4, 3), np.uint8),
+        "prompt": "lift the brick",
+        "scale": np.float32(0.5),
+        "esk/request_id": 7,
+    }
     for encode, decode in ((packb, upstream.unpackb), (upstream.packb, unpackb), (packb, unpackb)):
         back = decode(encode(obs))
         assert back["prompt"] == "lift the brick" and back["esk/request_id"] == 7
@@ -54,8 +59,10 @@ def test_the_world_state_crosses_the_wire_exactly(world_state: object) -> None:
         if isinstance(theirs, dict):
             assert mine.keys() == theirs.keys() and all(type(mine[k]) is type(theirs[k]) for k in theirs), f.name
             for k in theirs:
-                np.testing.assert_array_equal(np.asarray(mine[k] if not hasattr(mine[k], "center") else mine[k].center),
-                                              np.asarray(theirs[k] if not hasattr(theirs[k], "center") else theirs[k].center))
+                np.testing.assert_array_equal(
+                    np.asarray(mine[k] if not hasattr(mine[k], "center") else mine[k].center),
+                    np.asarray(theirs[k] if not hasattr(theirs[k], "center") else theirs[k].center),
+                )
         else:
             np.testing.assert_array_equal(mine, theirs)
 

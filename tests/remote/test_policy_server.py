@@ -56,7 +56,12 @@ def test_the_upstream_openpi_client_works_against_esk_serve_unchanged(toy_actor:
     with toy_server() as server:
         policy = WebsocketClientPolicy(host="127.0.0.1", port=server.port)
         assert policy.get_server_metadata()[P.ACTION_DIM] == 3
-        obs = {"observation/state": np.zeros(3, np.float32), "prompt": request.subgoal.text, P.WORLD: encode_world(request.world), P.HORIZON: 8}
+        obs = {
+            "observation/state": np.zeros(3, np.float32),
+            "prompt": request.subgoal.text,
+            P.WORLD: encode_world(request.world),
+            P.HORIZON: 8,
+        }
         reply = policy.infer(obs)
         np.testing.assert_array_equal(reply["actions"], expert.act(request))
         assert set(reply) == {"actions", "server_timing"}  # no request id sent, none echoed

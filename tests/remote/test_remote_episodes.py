@@ -28,8 +28,14 @@ class Served:
 
     def __init__(self, *overrides: str) -> None:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen([*ESK, "serve", *overrides, "serve.port=0", "hydra.run.dir=.", "hydra.output_subdir=null"],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=os.getcwd())
+        self.proc = subprocess.Popen(
+            [*ESK, "serve", *overrides, "serve.port=0", "hydra.run.dir=.", "hydra.output_subdir=null"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            cwd=os.getcwd(),
+        )
         self.lines: list[str] = []
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -72,7 +78,10 @@ def rows(summary: dict[str, Any]) -> list[tuple[Any, ...]]:
     ids=["lift_brick", "toy_pick"],
 )
 def test_an_episode_through_esk_serve_ends_as_in_process(served: Served, base: list[str], tmp_path: Path) -> None:
-    remote = run([*base, "run.episodes=2", "actor=openpi", f"actor.port={served.port}", f"actor.horizon={8 if 'env=toy' in base else 16}"], tmp_path / "remote")
+    remote = run(
+        [*base, "run.episodes=2", "actor=openpi", f"actor.port={served.port}", f"actor.horizon={8 if 'env=toy' in base else 16}"],
+        tmp_path / "remote",
+    )
     local = run([*base, "run.episodes=2"], tmp_path / "local")
     assert rows(remote) == rows(local)
     assert remote["successes"] == 2 and remote["infra_failures"] == 0
@@ -92,7 +101,9 @@ def test_a_server_killed_mid_episode_ends_that_episode_and_the_next_runs(served:
                 served.proc.wait()
 
     t0 = time.perf_counter()
-    summary = run([*TOY, *FAST, "run.episodes=2", "actor=openpi", f"actor.port={served.port}", "actor.horizon=8"], tmp_path, (KillOnFirstChunk(),))
+    summary = run(
+        [*TOY, *FAST, "run.episodes=2", "actor=openpi", f"actor.port={served.port}", "actor.horizon=8"], tmp_path, (KillOnFirstChunk(),)
+    )
     assert time.perf_counter() - t0 < 30
     first, second = summary["episodes"]
     assert first["chunks"] == 1 and second["chunks"] == 0 and not first["success"] and not second["success"]
@@ -107,11 +118,25 @@ def test_a_server_killed_mid_episode_ends_that_episode_and_the_next_runs(served:
 
 @pytest.mark.parametrize(
     ("fault", "code"),
-    [("slow", "remote_timeout"), ("garbage", "remote_protocol"), ("drop", "remote_closed"), ("error", "remote_error"), ("wrong_dim", "chunk_schema")],
+    [
+        ("slow", "remote_timeout"),
+        ("garbage", "remote_protocol"),
+        ("drop", "remote_closed"),
+        ("error", "remote_error"),
+        ("wrong_dim", "chunk_schema"),
+    ],
 )
 def test_a_misbehaving_server_is_recorded_nothing_executes_and_the_next_episode_runs(fault: str, code: str, tmp_path: Path) -> None:
     with toy_server(fault, delay=0.5) as server:
-        overrides = [*TOY, *FAST, "run.episodes=2", "actor=openpi", f"actor.port={server.port}", "actor.horizon=8", "loop.budgets.recoveries=1"]
+        overrides = [
+            *TOY,
+            *FAST,
+            "run.episodes=2",
+            "actor=openpi",
+            f"actor.port={server.port}",
+            "actor.horizon=8",
+            "loop.budgets.recoveries=1",
+        ]
         summary = run([*overrides, "actor.retries=0"] if fault == "slow" else overrides, tmp_path)
     assert [e["chunks"] for e in summary["episodes"]] == [0, 0]
     assert not any(e["success"] for e in summary["episodes"])
@@ -130,8 +155,13 @@ def test_esk_run_against_nothing_ends_cleanly(tmp_path: Path) -> None:
     with toy_server() as server:
         port = server.port
     out = tmp_path / "run"
-    proc = subprocess.run([*ESK, "run", *TOY, *FAST, "run.episodes=2", "actor=openpi", f"actor.port={port}", f"hydra.run.dir={out}"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [*ESK, "run", *TOY, *FAST, "run.episodes=2", "actor=openpi", f"actor.port={port}", f"hydra.run.dir={out}"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
     import json
@@ -144,7 +174,10 @@ def test_esk_run_against_nothing_ends_cleanly(tmp_path: Path) -> None:
     ("overrides", "says"),
     [
         (["actor=openpi"], "esk: config error: actor.name: actor 'openpi' is a client of a policy server; serve one of ours"),
-        (["serve.api_key_env=ESK_NO_SUCH_VARIABLE"], "esk: config error: serve.api_key_env: environment variable 'ESK_NO_SUCH_VARIABLE' is not set"),
+        (
+            ["serve.api_key_env=ESK_NO_SUCH_VARIABLE"],
+            "esk: config error: serve.api_key_env: environment variable 'ESK_NO_SUCH_VARIABLE' is not set",
+        ),
         (["serve.port=70000"], "esk: config error: serve.port: Input should be less than or equal to 65535 (got 70000)"),
         (["serve.hots=0.0.0.0"], "esk: config error: serve.hots: unknown key; did you mean 'host'?"),
     ],
