@@ -83,6 +83,7 @@ class FakeVLM:
         self.mode, self.script, self.delay = mode, deque(script or ()), delay
         self.verdicts = deque(verdicts or ())
         self.requests: list[dict[str, Any]] = []
+        self.headers: list[dict[str, str]] = []
         self._lock = threading.Lock()
         self._server = ThreadingHTTPServer(("127.0.0.1", 0), self._handler())
         self._server.daemon_threads = True
@@ -128,6 +129,7 @@ class FakeVLM:
             def do_POST(self) -> None:
                 body = json.loads(self.rfile.read(int(self.headers.get("Content-Length", 0))))
                 fake.requests.append(body)
+                fake.headers.append(dict(self.headers))
                 mode = fake._next_mode()
                 if mode == "drop":
                     self.connection.shutdown(socket.SHUT_RDWR)
