@@ -46,7 +46,7 @@ def test_a_scripted_vlm_making_the_rule_choices_finishes_the_episode(tmp_path: P
     with FakeVLM() as fake:
         remote = run([*TOY, "run.episodes=2", *vlm(fake, "scheduler", "planner")], tmp_path / "vlm")
     local = run([*TOY, "run.episodes=2"], tmp_path / "rule")
-    assert remote["successes"] == 2 and remote["infra_failures"] == 0
+    assert remote["successes"] == local["successes"] == 2 and remote["infra_failures"] == 0
     assert [decisions(tmp_path / "vlm", i) for i in (0, 1)] == [decisions(tmp_path / "rule", i) for i in (0, 1)]
     calls = [e for e in events(tmp_path / "vlm") if isinstance(e, ModelCalled)]
     assert {c.component for c in calls} == {"scheduler", "planner"}
