@@ -21,8 +21,8 @@ import websockets.exceptions
 import websockets.sync.client
 from websockets.protocol import State
 
-import engine
 from engine import ActRequest, InfraFailure
+from engine.types import ActReply
 from remote import protocol as P
 from remote.calls import Recorder
 from remote.codec import FrameError, packb, unpackb
@@ -35,8 +35,6 @@ log.addHandler(logging.NullHandler())
 
 #: websockets ≥ 16 asks ``connect`` to say it returns the connection directly (older ones lack the flag)
 _LEGACY = {"legacy": True} if "legacy" in inspect.signature(websockets.sync.client.connect).parameters else {}
-#: The engine's reply type, once it has one (a chunk then carries the id of the request it answers).
-ActReply = getattr(engine, "ActReply", None)
 
 
 class RemoteError(Exception):
@@ -84,10 +82,10 @@ class OpenPIActor(Recorder):
     def reset(self, seed: int) -> None:
         """A new episode: nothing carries over but the connection."""
 
-    def act(self, request: ActRequest) -> Any:
-        """The chunk answering ``request`` (an ``ActReply`` once the engine has the type)."""
-        rid = getattr(request, "request_id", None)
-        if rid is None:
+    def act(self, request: ActRequest) -> ActReply:
+        """The chunk answering ``request``, as an ``ActReply`` carrying the id of the request it answers."""
+        rid = request.request_id
+        if not rid:  # a request built outside the runtime: number it ourselves
             self._next_id += 1
             rid = self._next_id
         t0 = time.perf_counter()
@@ -115,7 +113,7 @@ class OpenPIActor(Recorder):
             seconds=time.perf_counter() - t0,
             attempts=attempts,
         )
-        return ActReply(actions, rid) if ActReply is not None else actions
+        return ActReply(actions, rid, {"server_timing": timing} if isinstance(timing, dict) else {})
 
     def close(self) -> None:
         """Close the connection."""
