@@ -270,6 +270,8 @@ class OpenPIActor(Recorder):
                 P.INSTRUCTION: request.instruction,
                 P.SUBGOAL: subgoal,
                 P.PLAN: [s.text for s in request.plan],
+                P.SUBGOAL_INDEX: request.subgoal_index,
+                P.CHUNKS_ON_SUBGOAL: request.chunks_on_subgoal,
             }
         )
         send_obs = self.params.send_observation

@@ -10,6 +10,8 @@ HORIZON = "esk/horizon"
 INSTRUCTION = "esk/instruction"
 SUBGOAL = "esk/subgoal"
 PLAN = "esk/plan"
+SUBGOAL_INDEX = "esk/subgoal_index"
+CHUNKS_ON_SUBGOAL = "esk/chunks_on_subgoal"
 WORLD = "esk/world"
 OBSERVATION = "esk/observation"
 

@@ -175,8 +175,9 @@ class PolicyServer:
             "world": world,
             "plan": tuple(Subgoal.parse(t) for t in plan if isinstance(t, str)),
         }
-        if "request_id" in _REQUEST_FIELDS and isinstance(obs.get(P.REQUEST_ID), int):
-            kwargs["request_id"] = obs[P.REQUEST_ID]
+        for name, key in (("request_id", P.REQUEST_ID), ("subgoal_index", P.SUBGOAL_INDEX), ("chunks_on_subgoal", P.CHUNKS_ON_SUBGOAL)):
+            if name in _REQUEST_FIELDS and isinstance(obs.get(key), int):
+                kwargs[name] = obs[key]
         return ActRequest(**kwargs)
 
 

@@ -31,7 +31,7 @@ def toy_request(env: Any, seed: int = 0, step: int = 0) -> ActRequest:
     env.reset(seed)
     for _ in range(step):
         env.step(np.array([1.0, 0.0, 0.0]))
-    return ActRequest("put the red disc in the green zone", Subgoal.parse(env.plan_template[0]), env.observe(), 8, world=env.world())
+    return ActRequest("put the red disc in the green zone", Subgoal.parse(env.plan_template[0]), env.observe().data, 8, world=env.world())
 
 
 def test_our_client_gets_what_the_in_process_actor_computes(toy_actor: tuple[Any, Any]) -> None:

@@ -28,7 +28,10 @@ def decisions(out: Path, episode: int = 0) -> list[dict[str, Any]]:
 
 def test_the_decision_schema_is_the_admissible_set_with_payload_schemas() -> None:
     resolved = compose(TOY)
-    resolved["loop"]["skills"]["probe"] = {"phase": "observe", "fn": "noop", "payload": {"mode": {"type": "str", "choices": ["near", "far"], "default": "near"}}}
+    resolved["loop"]["skills"]["probe"] = {
+        "fn": "noop",
+        "payload": {"mode": {"type": "str", "choices": ["near", "far"], "default": "near"}},
+    }
     resolved["loop"]["phases"]["observe"]["skills"].append("probe")
     compiled = validate_config(resolved).compiled
     schema = decision_schema(compiled, (RunSkill("probe"), AdvanceStage(), FinishRun()))
@@ -67,7 +70,9 @@ def test_on_the_real_simulator_with_images(tmp_path: Path) -> None:
 def test_vllm_structured_outputs_and_the_api_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ESK_TEST_VLM_KEY", "sk-s3cret")
     with FakeVLM() as fake:
-        summary = run([*TOY, *vlm(fake, "scheduler"), "scheduler.structured=structured_outputs", "scheduler.api_key_env=ESK_TEST_VLM_KEY"], tmp_path)
+        summary = run(
+            [*TOY, *vlm(fake, "scheduler"), "scheduler.structured=structured_outputs", "scheduler.api_key_env=ESK_TEST_VLM_KEY"], tmp_path
+        )
         body, headers = fake.requests[0], fake.headers[0]
     assert summary["successes"] == 1
     assert "response_format" not in body and body["structured_outputs"]["json"]["required"] == ["decision"]
@@ -77,7 +82,11 @@ def test_vllm_structured_outputs_and_the_api_key(tmp_path: Path, monkeypatch: py
 
 @pytest.mark.parametrize(
     ("mode", "blocked", "reply_error"),
-    [("not_json", "invalid_decision", "vlm_not_json"), ("bad_schema", "invalid_decision", "vlm_bad_schema"), ("inadmissible", "not_admissible", "vlm_inadmissible")],
+    [
+        ("not_json", "invalid_decision", "vlm_not_json"),
+        ("bad_schema", "invalid_decision", "vlm_bad_schema"),
+        ("inadmissible", "not_admissible", "vlm_inadmissible"),
+    ],
 )
 def test_unusable_replies_are_blocked_decisions_then_an_infra_failure(mode: str, blocked: str, reply_error: str, tmp_path: Path) -> None:
     with FakeVLM(mode=mode) as fake:
@@ -100,7 +109,7 @@ def test_a_broken_endpoint_mid_episode_ends_it_as_infra_and_the_next_runs(mode: 
     assert first["infra_by_code"] == second["infra_by_code"] == {code: 1} and second["chunks"] == 0
     evs = events(tmp_path)
     failure = next(e for e in evs if isinstance(e, FailureRecorded))
-    assert failure.source == "scheduler" and failure.infra and not any(isinstance(e, ChunkExecuted) for e in evs[evs.index(failure):])
+    assert failure.source == "scheduler" and failure.infra and not any(isinstance(e, ChunkExecuted) for e in evs[evs.index(failure) :])
     last = [e for e in evs if isinstance(e, ModelCalled)][-1]
     assert last.error == code and last.attempts == 2  # one retry, then give up
 
