@@ -14,6 +14,7 @@ import http.client
 import inspect
 import logging
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -274,6 +275,10 @@ class OpenPIActor(Recorder):
                 P.CHUNKS_ON_SUBGOAL: request.chunks_on_subgoal,
             }
         )
+        for key, name in ((P.TASK, "task"), (P.ENTITIES, "entities")):  # fields newer requests carry
+            value = getattr(request, name, None)
+            if value:
+                obs[key] = {k: list(v) for k, v in value.items()} if isinstance(value, Mapping) else value
         send_obs = self.params.send_observation
         if send_obs if send_obs is not None else bool(self.metadata.get(P.META_NEEDS_OBSERVATION, False)):
             obs[P.OBSERVATION] = {k: np.asarray(v) for k, v in request.observation.items()}

@@ -12,6 +12,8 @@ SUBGOAL = "esk/subgoal"
 PLAN = "esk/plan"
 SUBGOAL_INDEX = "esk/subgoal_index"
 CHUNKS_ON_SUBGOAL = "esk/chunks_on_subgoal"
+TASK = "esk/task"
+ENTITIES = "esk/entities"
 WORLD = "esk/world"
 OBSERVATION = "esk/observation"
 

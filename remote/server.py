@@ -49,6 +49,8 @@ class PolicyServer:
         api_key: str | None = None,
         max_frame_bytes: int = 64 * 2**20,
         horizon: int = 16,
+        action_spec: Any = None,
+        task: str = "",
     ) -> None:
         self.actor = actor
         self.metadata = {
@@ -59,6 +61,7 @@ class PolicyServer:
         }
         self.host, self.port = host, port
         self.horizon = int(horizon)
+        self.action_spec, self.task = action_spec, task  # the served actor's env: what requests carry about it
         self._key = api_key.encode() if api_key else None
         self._max = int(max_frame_bytes)
         self._lock = threading.Lock()  # actors are not thread-safe; one request at a time
@@ -178,6 +181,13 @@ class PolicyServer:
         for name, key in (("request_id", P.REQUEST_ID), ("subgoal_index", P.SUBGOAL_INDEX), ("chunks_on_subgoal", P.CHUNKS_ON_SUBGOAL)):
             if name in _REQUEST_FIELDS and isinstance(obs.get(key), int):
                 kwargs[name] = obs[key]
+        if "task" in _REQUEST_FIELDS:
+            kwargs["task"] = str(obs.get(P.TASK) or self.task)
+        if "action_spec" in _REQUEST_FIELDS and self.action_spec is not None:
+            kwargs["action_spec"] = self.action_spec
+        entities = obs.get(P.ENTITIES)
+        if "entities" in _REQUEST_FIELDS and isinstance(entities, dict):
+            kwargs["entities"] = {str(k): tuple(str(x) for x in v) for k, v in entities.items() if isinstance(v, list)}
         return ActRequest(**kwargs)
 
 

@@ -24,7 +24,9 @@ def toy_server(fault: str | None = None, **kwargs: Any) -> Iterator[Any]:
 
     server, _, env = build_server(compose([*TOY, "serve.port=0"]))
     if fault is not None:
-        server = FaultyPolicyServer(server.actor, server.metadata, fault, port=0, horizon=server.horizon, **kwargs)
+        server = FaultyPolicyServer(
+            server.actor, server.metadata, fault, port=0, horizon=server.horizon, action_spec=server.action_spec, task=server.task, **kwargs
+        )
     server.start()
     try:
         yield server
