@@ -129,7 +129,10 @@ class OpenPIActor(Recorder):
                 time.sleep(p.backoff_s * 2 ** (attempt - 1))
             try:
                 ws = self._connection()
-                ws.send(frame)
+                try:
+                    ws.send(frame)
+                except websockets.exceptions.ConnectionClosed as e:
+                    raise RemoteError("remote_closed", f"connection closed while sending ({e})", True) from None
                 return self._await(ws, rid), attempt + 1, errors
             except RemoteError as e:
                 self._drop()  # a late reply must never be read as the next request's answer

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from engine import InfraFailure, Subgoal, Verdict, decision_from_dict
+from engine import InfraFailure, Observation, Subgoal, Verdict, decision_from_dict
 from remote.calls import Recorder
 from remote.chat import ChatClient, ChatError, image_url
 from remote.mapping import is_image
@@ -60,6 +60,15 @@ def _images(observation: Mapping[str, Any] | None, enabled: bool) -> list[dict[s
     if not enabled or not observation:
         return []
     return [image_url(v) for _, v in sorted(observation.items()) if is_image(v)]
+
+
+def _observation(store: Any) -> Mapping[str, Any] | None:
+    """The latest sensor reading in the store (whatever the loop calls its kind)."""
+    for kind in store.kinds():
+        value = store.value(kind)
+        if isinstance(value, Observation):
+            return value.data
+    return None
 
 
 def _user(text: str, images: list[dict[str, Any]]) -> dict[str, Any]:
@@ -142,8 +151,7 @@ class VLMScheduler(_VLMComponent):
         """The VLM's decision, a :class:`RejectedReply`, or (after too many bad ones) an InfraFailure."""
         schema = decision_schema(self.compiled, view.admissible)
         text = f"{view.prompt()}\n\nOptions:\n{options_text(schema)}"
-        obs = view.store.value("observation") if view.store.has("observation") else None
-        raw, call = self.ask(SCHEDULER_SYSTEM, text, _images(getattr(obs, "data", None), self.params.images), schema, DECISION)
+        raw, call = self.ask(SCHEDULER_SYSTEM, text, _images(_observation(view.store), self.params.images), schema, DECISION)
         try:
             decision = self._parse(_json(raw))
         except Unusable as e:

@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -14,6 +20,43 @@ from tests.conftest import compose
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 #: fast failure settings for tests: short timeouts, one retry, tiny backoff
 FAST = ["actor.timeout_s=0.3", "actor.connect_timeout_s=0.5", "actor.retries=1", "actor.backoff_s=0.01"]
+
+
+ESK = [sys.executable, "-c", "from engine.app.cli import main; main()"]
+
+
+class Served:
+    """``esk serve …`` as a subprocess on a free port."""
+
+    def __init__(self, *overrides: str) -> None:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(
+            [*ESK, "serve", *overrides, "serve.port=0", "hydra.run.dir=.", "hydra.output_subdir=null"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            cwd=os.getcwd(),
+        )
+        self.lines: list[str] = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()  # type: ignore[union-attr]
+            if not line:
+                break
+            self.lines.append(line)
+            match = re.search(r"on ws://127\.0\.0\.1:(\d+)", line)
+            if match:
+                self.port = int(match.group(1))
+                return
+        self.proc.kill()
+        raise RuntimeError("esk serve did not start: " + "".join(self.lines))
+
+    def stop(self, sig: int = signal.SIGTERM) -> tuple[int, str]:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        out, _ = self.proc.communicate(timeout=20)
+        return self.proc.returncode, "".join(self.lines) + out
 
 
 @contextlib.contextmanager

@@ -4,11 +4,7 @@ still ends, with the cause recorded, nothing executed from a bad reply, and the 
 
 from __future__ import annotations
 
-import os
-import re
-import signal
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,43 +14,7 @@ import pytest
 
 from engine.runtime.events import ChunkExecuted, DecisionBlocked, FailureRecorded, ModelCalled
 from tests.engine.test_cli import esk
-from tests.remote.conftest import FAST, TOY, events, run, toy_server
-
-ESK = [sys.executable, "-c", "from engine.app.cli import main; main()"]
-
-
-class Served:
-    """``esk serve …`` as a subprocess on a free port."""
-
-    def __init__(self, *overrides: str) -> None:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(
-            [*ESK, "serve", *overrides, "serve.port=0", "hydra.run.dir=.", "hydra.output_subdir=null"],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env=env,
-            cwd=os.getcwd(),
-        )
-        self.lines: list[str] = []
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            line = self.proc.stdout.readline()  # type: ignore[union-attr]
-            if not line:
-                break
-            self.lines.append(line)
-            match = re.search(r"on ws://127\.0\.0\.1:(\d+)", line)
-            if match:
-                self.port = int(match.group(1))
-                return
-        self.proc.kill()
-        raise RuntimeError("esk serve did not start: " + "".join(self.lines))
-
-    def stop(self, sig: int = signal.SIGTERM) -> tuple[int, str]:
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        out, _ = self.proc.communicate(timeout=20)
-        return self.proc.returncode, "".join(self.lines) + out
+from tests.remote.conftest import ESK, FAST, TOY, Served, events, run, toy_server
 
 
 @pytest.fixture
