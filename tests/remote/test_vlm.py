@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from engine import AdvanceStage, FinishRun, RunSkill, validate_config
@@ -59,12 +60,40 @@ def test_a_scripted_vlm_making_the_rule_choices_finishes_the_episode(tmp_path: P
     assert "Admissible:" in next(c for c in calls if c.component == "scheduler").request["prompt"]
 
 
-def test_on_the_real_simulator_with_images(tmp_path: Path) -> None:
+def test_on_the_real_simulator(tmp_path: Path) -> None:
     with FakeVLM() as fake:
-        summary = run(["task=lift_brick", "seed=100000", "env.vision=true", *vlm(fake, "scheduler")], tmp_path)
-        parts = [p for body in fake.requests for p in body["messages"][-1]["content"] if p["type"] == "image_url"]
-    assert summary["successes"] == 1
-    assert parts and parts[-1]["image_url"]["url"].startswith("data:image/jpeg;base64,")
+        summary = run(["task=lift_brick", "seed=100000", *vlm(fake, "scheduler", "planner")], tmp_path)
+    assert summary["successes"] == 1 and summary["infra_failures"] == 0
+
+
+def test_camera_images_go_as_jpeg_data_urls() -> None:
+    # (an in-process dm_control render here would break a later in-process `esk run` under pytest's capture)
+    import base64
+    import io
+
+    from PIL import Image
+
+    from remote.params import VLMPlannerParams
+    from remote.vlm import VLMPlanner
+
+    class Scene:
+        plan_template = ("approach brick", "grasp brick")
+
+        def entities(self) -> dict[str, str]:
+            return {"brick": "prop"}
+
+    image = np.zeros((84, 84, 3), np.uint8)
+    image[:, :42] = (200, 30, 30)
+    with FakeVLM() as fake:
+        planner = VLMPlanner(VLMPlannerParams(base_url=fake.base_url), Scene())
+        plan = planner.plan("lift the brick", Scene.plan_template, {"front_close": image, "joints": np.zeros(3)})
+        parts = fake.requests[0]["messages"][-1]["content"]
+    assert [s.text for s in plan] == list(Scene.plan_template)
+    images = [p for p in parts if p["type"] == "image_url"]
+    assert len(images) == 1 and images[0]["image_url"]["url"].startswith("data:image/jpeg;base64,")
+    decoded = np.asarray(Image.open(io.BytesIO(base64.b64decode(images[0]["image_url"]["url"].split(",", 1)[1]))))
+    assert decoded.shape == (84, 84, 3) and decoded[10, 10, 0] > 150 and decoded[10, 70, 0] < 50
+    assert planner.calls[-1]["request"]["images"] == 1 and planner.calls[-1]["error"] is None
 
 
 def test_vllm_structured_outputs_and_the_api_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
