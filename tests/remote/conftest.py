@@ -16,7 +16,7 @@ from typing import Any
 import absl.logging
 import pytest
 
-from tests.conftest import compose
+from tests.helpers import compose
 
 # absl's log handler keeps the sys.stderr of the moment absl is first imported, and closes it when logging is
 # reconfigured (an in-process `esk` run: Hydra's dictConfig) unless it is the sys.stderr of that moment. A

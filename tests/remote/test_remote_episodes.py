@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from engine.runtime.events import ChunkExecuted, DecisionBlocked, FailureRecorded, ModelCalled
-from tests.engine.test_cli import esk
+from tests.helpers import esk
 from tests.remote.conftest import ESK, FAST, TOY, Served, events, run, toy_server
 
 

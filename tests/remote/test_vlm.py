@@ -13,7 +13,7 @@ from engine import AdvanceStage, FinishRun, RunSkill, validate_config
 from engine.runtime.events import ChunkExecuted, DecisionBlocked, DecisionMade, FailureRecorded, ModelCalled
 from remote.schemas import decision_schema
 from remote.testing import FakeVLM
-from tests.conftest import compose
+from tests.helpers import compose
 from tests.remote.conftest import TOY, events, run
 
 FAST = ["scheduler.timeout_s=0.3", "scheduler.retries=1", "scheduler.backoff_s=0.01"]
