@@ -37,6 +37,7 @@ skills:
     chunk: {max_horizon: 32}
     failures:
       chunk_rejected: {route: recover}
+      actor_unavailable: {infra: true, route: recover, doc: "a remote actor's server is down, slow or speaking garbage"}
       physics_diverged: {infra: true, route: abort}
       skill_exception: {infra: true, route: recover}
   verify_progress:

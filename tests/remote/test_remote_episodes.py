@@ -111,6 +111,16 @@ def test_a_misbehaving_server_is_recorded_nothing_executes_and_the_next_episode_
         assert not any(isinstance(e, ChunkExecuted) for e in evs)
 
 
+@pytest.mark.parametrize("loop", ["default", "compact"])
+def test_every_shipped_loop_ends_an_episode_whose_server_is_gone(loop: str, tmp_path: Path) -> None:
+    with toy_server("slow", delay=0.5) as server:
+        t0 = time.perf_counter()
+        summary = run([*TOY, *FAST, f"loop={loop}", "actor=openpi", f"actor.port={server.port}", "actor.retries=0"], tmp_path)
+    row = summary["episodes"][0]
+    assert row["chunks"] == 0 and row["reason"] in ("abort", "infra") and row["infra_by_code"].get("actor_unavailable", 0) >= 1
+    assert time.perf_counter() - t0 < 15 and row["decisions"] < 60  # ended by the failure mapping, not by the step budget
+
+
 def test_esk_run_against_nothing_ends_cleanly(tmp_path: Path) -> None:
     with toy_server() as server:
         port = server.port
