@@ -8,6 +8,7 @@ episode (its state, store writes, failure evidence, chunk execution, events) bel
 
 from __future__ import annotations
 
+import functools
 import itertools
 import logging
 import time
@@ -24,7 +25,7 @@ from engine.runtime.components import EnvAdapter, Scheduler
 from engine.runtime.context import ContextBuilder, to_prompt
 from engine.runtime.decisions import AdvanceStage, Decision, FinishRun, RunSkill
 from engine.runtime.episode import Episode
-from engine.runtime.events import DecisionMade, EpisodeEnd, EpisodeStart, Event, FaultInjected, PhaseChanged, SkillRan
+from engine.runtime.events import DecisionMade, EpisodeEnd, EpisodeStart, Event, FaultInjected, ModelCalled, PhaseChanged, SkillRan
 from engine.runtime.guards import admissible, guard
 from engine.runtime.skill_context import ContractViolation, EffectContext, EnvView, SkillContext
 from engine.spec.loop import FINISH, TERMINALS
@@ -142,6 +143,9 @@ class AgentLoop:
         self._dispatch = compiled.dispatch
         self._budget_steps = compiled.budgets["steps"]
         self._plan_kind = compiled.roles.plan
+        for role, component in (("scheduler", scheduler), ("actor", actor), ("verifier", verifier), ("planner", planner)):
+            if hasattr(component, "bind_trace"):  # components that call models report each call (the audit trail)
+                component.bind_trace(functools.partial(self._model_called, role))
 
     # ------------------------------------------------------------ episode
 
@@ -326,6 +330,10 @@ class AgentLoop:
         """Record that an injected fault fired (fault wrappers call this)."""
         if self._episode is not None:
             self._emit(FaultInjected(self._episode.state.step, kind=kind, detail=detail))
+
+    def _model_called(self, component: str, record: dict[str, Any]) -> None:
+        """Announce one call a component made to a model (a ``model_call`` event)."""
+        self._emit(ModelCalled(self._episode.state.step if self._episode is not None else 0, component=component, **record))
 
     def _emit(self, event: Event) -> None:
         for obs in self._observers:
