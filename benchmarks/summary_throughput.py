@@ -27,7 +27,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=5000)
     parser.add_argument("--window", type=int, default=200, help="episodes per throughput sample")
-    parser.add_argument("--rewrite-every-episode", action="store_true", help="the previous behaviour, for comparison: summary.json rewritten whole after every episode")
+    parser.add_argument(
+        "--rewrite-every-episode",
+        action="store_true",
+        help="the previous behaviour, for comparison: summary.json rewritten whole after every episode",
+    )
     args = parser.parse_args()
     load_all()
     if args.rewrite_every_episode:
@@ -41,7 +45,9 @@ def main() -> None:
     cpu: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         t0, c0 = time.perf_counter(), time.process_time()
-        run_episodes(v, resolved, Path(tmp), on_episode=lambda row, resumed: (stamps.append(time.perf_counter()), cpu.append(time.process_time())))
+        run_episodes(
+            v, resolved, Path(tmp), on_episode=lambda row, resumed: (stamps.append(time.perf_counter()), cpu.append(time.process_time()))
+        )
         wall = time.perf_counter() - t0
         size = (Path(tmp) / "summary.json").stat().st_size
     w = args.window
@@ -51,7 +57,9 @@ def main() -> None:
         early, late = gaps[:w], gaps[-w:]  # episodes 1..w and N-w+1..N, summary.json writes included
         rates[name] = (len(early) / sum(early), len(late) / sum(late))
     mode = "summary.json rewritten every episode" if args.rewrite_every_episode else "rows appended, summary.json throttled"
-    print(f"== run dir bookkeeping ({mode}): {args.episodes} toy episodes, traces off, one run ({wall:.1f} s, summary.json {size / 1e6:.1f} MB) ==")
+    print(
+        f"== run dir bookkeeping ({mode}): {args.episodes} toy episodes, traces off, one run ({wall:.1f} s, summary.json {size / 1e6:.1f} MB) =="
+    )
     print(f"{'':34s}{'wall':>9s}{'per CPU s':>11s}")
     print(f"episodes/s, episodes 1..{w:<10d}{rates['wall'][0]:9.1f}{rates['CPU'][0]:11.1f}")
     print(f"episodes/s, episodes {args.episodes - w + 1}..{args.episodes:<13d}{rates['wall'][1]:9.1f}{rates['CPU'][1]:11.1f}")

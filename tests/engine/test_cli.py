@@ -26,17 +26,32 @@ def test_check_prints_the_contract_table() -> None:
 
 ERRORS = {
     ("run.episodes=-1",): "esk: config error: run.episodes: Input should be greater than 0 (got -1)",
-    ("run.episodes=abc",): "esk: config error: run.episodes: Input should be a valid integer, unable to parse string as an integer (got 'abc')",
+    (
+        "run.episodes=abc",
+    ): "esk: config error: run.episodes: Input should be a valid integer, unable to parse string as an integer (got 'abc')",
     ("run.epsiodes=3",): "esk: config error: run.epsiodes: unknown key; did you mean 'episodes'? to add a new key use +run.epsiodes=VALUE",
     ("task=lift_brik",): "esk: config error: task: unknown option 'lift_brik'; did you mean 'lift_brick'?",
-    ("loop.skills.execute_chunk.reads=[subgoal,observation,readiness,verification]",): "esk: config error: loop.skills.execute_chunk.reads[3]: skill 'execute_chunk' in phase 'execute' reads 'verification', which no skill can have produced on some path into 'execute' (it is written only in verify); move the read to loop.skills.execute_chunk.optional",
+    (
+        "loop.skills.execute_chunk.reads=[subgoal,observation,readiness,verification]",
+    ): "esk: config error: loop.skills.execute_chunk.reads[3]: skill 'execute_chunk' in phase 'execute' reads 'verification', which no skill can have produced on some path into 'execute' (it is written only in verify); move the read to loop.skills.execute_chunk.optional",
     ("loop.routes.advance.to=nowhere",): "esk: config error: loop.routes.advance.to: unknown phase 'nowhere'",
-    ("~loop.routes.reobserve",): "esk: config error: loop.skills.check_readiness.failures.robot_state_invalid.route: unknown route 'reobserve'; did you mean 'recover'?",
-    ("loop.skills.execute_chunk.fn=execute_chunks",): "esk: config error: loop.skills.execute_chunk.fn: unknown skill 'execute_chunks'; did you mean 'execute_chunk'?",
-    ("actor.horizon=64",): "esk: config error: loop.skills.execute_chunk.chunk.max_horizon: the actor's chunks (H=64) exceed max_horizon=32",
+    (
+        "~loop.routes.reobserve",
+    ): "esk: config error: loop.skills.check_readiness.failures.robot_state_invalid.route: unknown route 'reobserve'; did you mean 'recover'?",
+    (
+        "loop.skills.execute_chunk.fn=execute_chunks",
+    ): "esk: config error: loop.skills.execute_chunk.fn: unknown skill 'execute_chunks'; did you mean 'execute_chunk'?",
+    (
+        "actor.horizon=64",
+    ): "esk: config error: loop.skills.execute_chunk.chunk.max_horizon: the actor's chunks (H=64) exceed max_horizon=32",
     ("run.episodes=[",): "esk: config error: bad override:",
-    ("env=toy",): "esk: config error: task.world: task 'lift_brick' is for env 'dm_control', but env is 'toy'; add env=dm_control to the command line",
-    ("+experiment=toy", "env=dm_control"): "esk: config error: task.world: task 'toy_pick' is for env 'toy', but env is 'dm_control'; add env=toy to the command line",
+    (
+        "env=toy",
+    ): "esk: config error: task.world: task 'lift_brick' is for env 'dm_control', but env is 'toy'; add env=dm_control to the command line",
+    (
+        "+experiment=toy",
+        "env=dm_control",
+    ): "esk: config error: task.world: task 'toy_pick' is for env 'toy', but env is 'dm_control'; add env=toy to the command line",
 }
 
 
@@ -54,7 +69,14 @@ def test_producer_order_advice_fixes_it() -> None:
     assert esk("check", "loop.skills.execute_chunk.optional=[plan,verification]")[0] == 0
 
 
-@pytest.mark.parametrize(("bad", "hint", "good"), [("run.epsiodes=3", "'episodes'", "run.episodes=3"), ("task=lift_brik", "'lift_brick'", "task=lift_brick"), ("scheduler=rul", "'rule'", "scheduler=rule")])
+@pytest.mark.parametrize(
+    ("bad", "hint", "good"),
+    [
+        ("run.epsiodes=3", "'episodes'", "run.episodes=3"),
+        ("task=lift_brik", "'lift_brick'", "task=lift_brick"),
+        ("scheduler=rul", "'rule'", "scheduler=rule"),
+    ],
+)
 def test_following_the_hint_fixes_it(bad: str, hint: str, good: str) -> None:
     code, _, err = esk("check", bad)
     assert code == 2 and f"did you mean {hint}?" in err
@@ -63,14 +85,22 @@ def test_following_the_hint_fixes_it(bad: str, hint: str, good: str) -> None:
 
 def test_unknown_verb() -> None:
     code, _, err = esk("chek")
-    assert code == 2 and err.startswith("esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report")  # then installed packages' verbs
+    assert code == 2 and err.startswith(
+        "esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report"
+    )  # then installed packages' verbs
 
 
 def test_engine_imports_no_heavy_dependency() -> None:
     heavy = ("torch", "dm_control", "mujoco")
     for path in (ROOT / "engine").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             assert not any(n.split(".")[0] in heavy for n in names), f"{path} imports {names}"
     probe = "import sys; from engine.app.cli import main\ntry: main(['check'])\nexcept SystemExit: pass\nprint([m for m in ('torch','dm_control','mujoco') if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True).stdout
@@ -114,15 +144,29 @@ def test_run_writes_summary_config_and_traces(tmp_path: Path) -> None:
 
 def test_console_script_multirun(tmp_path: Path) -> None:
     """The installed `esk` script, a real process, a two-job sweep."""
-    proc = subprocess.run([ESK, "run", "-m", *TOY, "seed=0,1", f"hydra.sweep.dir={tmp_path}", "hydra/launcher=basic"], capture_output=True, text=True, cwd=ROOT, stdin=subprocess.DEVNULL, timeout=300, check=False)
+    proc = subprocess.run(
+        [ESK, "run", "-m", *TOY, "seed=0,1", f"hydra.sweep.dir={tmp_path}", "hydra/launcher=basic"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr
     summaries = sorted(tmp_path.rglob("summary.json"))
     assert len(summaries) == 2 and all(json.loads(p.read_text())["success_rate"] == 1.0 for p in summaries)
 
 
 def test_console_script_exit_code_for_bad_config() -> None:
-    proc = subprocess.run([ESK, "check", "run.episodes=0"], capture_output=True, text=True, cwd=ROOT, stdin=subprocess.DEVNULL, timeout=120, check=False)
-    assert proc.returncode == 2 and proc.stdout == "" and proc.stderr.strip() == "esk: config error: run.episodes: Input should be greater than 0 (got 0)"
+    proc = subprocess.run(
+        [ESK, "check", "run.episodes=0"], capture_output=True, text=True, cwd=ROOT, stdin=subprocess.DEVNULL, timeout=120, check=False
+    )
+    assert (
+        proc.returncode == 2
+        and proc.stdout == ""
+        and proc.stderr.strip() == "esk: config error: run.episodes: Input should be greater than 0 (got 0)"
+    )
 
 
 def test_submitit_launcher_runs_the_same_sweep(tmp_path: Path) -> None:
