@@ -50,6 +50,30 @@ def _rebuild_config_error(cls: type[ConfigError], path: str, message: str, value
     return cls(path, message, value=value, hint=hint)
 
 
+class ConfigErrors(ConfigError):
+    """Every problem of one config file at once (the CLI prints one line each); behaves as the first."""
+
+    def __init__(self, errors: Iterable[ConfigError]) -> None:
+        self.errors = list(errors)
+        first = self.errors[0]
+        super().__init__(first.path, first.message, value=first.value, hint=first.hint)
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.errors,))
+
+    def lines(self) -> list[str]:
+        """One line per problem."""
+        return [e.one_line() for e in self.errors]
+
+
+def raise_all(errors: list[ConfigError]) -> None:
+    """Raise nothing, the one error, or a :class:`ConfigErrors` holding them all."""
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise ConfigErrors(errors)
+
+
 class RegistryError(ConfigError):
     """A name that nothing registered, with the closest registered names as a suggestion."""
 

@@ -23,12 +23,13 @@ from dm_control.rl import control  # noqa: E402
 
 from engine.runtime.components import ActionSpec  # noqa: E402
 from engine.errors import InfraFailure  # noqa: E402
-from envs import predicates  # noqa: E402
+from envs import physical, predicates  # noqa: E402
 from envs.builtin import build_builtin  # noqa: E402
 from envs.perturb import perturb  # noqa: E402
 from envs.render import apply_render_quality, observation_settings  # noqa: E402
 from envs.scene import build_scene  # noqa: E402
 from envs.snapshot import Snapshotter  # noqa: E402
+from envs.state import EnvState, get_state, set_state  # noqa: E402
 from envs.task_spec import TaskSpec, task_entities, validate_task  # noqa: E402
 from envs.tasks import load_task  # noqa: E402
 from envs.world import Body, Region, WorldState  # noqa: E402
@@ -83,6 +84,7 @@ class ManipulationEnv:
         self._snap = Snapshotter(self._env.physics, self._binding.objects, self._binding.task.hand)
         self.action_spec = _action_spec(self._env.action_spec())
         self._robot = self._robot_model()
+        self._reach = _reach_solver(self._robot, spec)
         self._steps, self._episode, self._broken = 0, 0, False
         self._obs: dict[str, np.ndarray] = {}
         self._initial: dict[str, Body] = {}
@@ -112,6 +114,24 @@ class ManipulationEnv:
         self._episode += 1
         self._initial = self._snap.bodies(self.physics)
         self._latched = set()
+        if self._reach is not None:
+            physical.check_reset(self, self._reach)  # what this seed sampled: on the table and reachable
+
+    def state(self) -> EnvState:
+        """The episode's state now (physics and counters), for replay and fork."""
+        return EnvState(get_state(self.physics), self._steps, [list(k) for k in sorted(self._latched)])
+
+    def restore(self, state: EnvState) -> None:
+        """Continue the current episode (reset with its seed first) from a saved :meth:`state`."""
+        set_state(self.physics, state.physics)
+        self._steps, self._broken = int(state.steps), False
+        self._latched = {tuple(k) for k in state.latched}  # type: ignore[misc]
+        restore = getattr(self._binding.task, "restore", None)
+        if restore is not None:
+            restore(self.physics, self._steps)
+        updater = self._env._observation_updater  # the composer env reads observables from physics here
+        updater.update()
+        self._obs = updater.get_observation()
 
     def observe(self) -> dict[str, np.ndarray]:
         """Feature observations (copies), plus ``uint8`` camera images when built with ``vision=True``."""
@@ -211,6 +231,15 @@ class ManipulationEnv:
     def close(self) -> None:
         """Release the simulator."""
         self._env.close()
+
+
+def _reach_solver(robot: RobotModel, spec: TaskSpec) -> Any:
+    """IK on this model for the reset checks of authored scenes (built-in tasks place their own props)."""
+    if spec.scene is None:
+        return None
+    from envs.reach import ReachSolver
+
+    return ReachSolver(robot)
 
 
 def _leaves(spec: TaskSpec) -> list[Any]:

@@ -72,12 +72,12 @@ def _parse_leaf(op: str, arg: Any, path: str, names: Mapping[str, str]) -> Predi
     if op == "lifted":
         arg = _mapping(arg, path, ("object", "height"), {"height": 0.1})
         _name(arg["object"], objects, f"{path}.object", "prop")
-        return Predicate(op, (arg["object"], float(arg["height"])))
+        return Predicate(op, (arg["object"], _positive(arg["height"], f"{path}.height")))
     if op == "near":
         arg = _mapping(arg, path, ("object", "to", "within"), {"within": 0.05})
         _name(arg["object"], objects, f"{path}.object", "prop")
         _name(arg["to"], objects | places, f"{path}.to", "name")
-        return Predicate(op, (arg["object"], arg["to"], float(arg["within"])))
+        return Predicate(op, (arg["object"], arg["to"], _positive(arg["within"], f"{path}.within")))
     if not isinstance(arg, (list, tuple)) or len(arg) != 2:
         raise ConfigError(path, "needs a list of two names", value=arg, hint=f"e.g. {op}: [box, zone]")
     _name(arg[0], objects, f"{path}[0]", "prop")
@@ -88,15 +88,28 @@ def _parse_leaf(op: str, arg: Any, path: str, names: Mapping[str, str]) -> Predi
 
 def _mapping(arg: Any, path: str, keys: tuple[str, ...], defaults: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(arg, Mapping):
-        raise ConfigError(path, f"needs a mapping with keys {', '.join(keys)}", value=arg)
+        required = [k for k in keys if k not in defaults]
+        optional = ", ".join(f"{k} (default {v})" for k, v in defaults.items())
+        raise ConfigError(path, f"needs a mapping with keys {', '.join(required)}" + (f"; optional: {optional}" if optional else ""), value=arg)
     for key in arg:
         if key not in keys:
             raise ConfigError(f"{path}.{key}", f"unknown key '{key}'", value=key, hint=did_you_mean(key, keys))
     out = {**defaults, **dict(arg)}
     for key in keys:
         if key not in out:
-            raise ConfigError(f"{path}.{key}", "missing", hint=f"keys: {', '.join(keys)}")
+            raise ConfigError(f"{path}.{key}", "required key is missing", hint=f"keys: {', '.join(keys)}")
     return out
+
+
+def _positive(value: Any, path: str) -> float:
+    """A tolerance or height: a finite number above zero."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = float("nan")
+    if isinstance(value, bool) or not np.isfinite(number) or number <= 0:
+        raise ConfigError(path, "must be a finite number above zero", value=value, hint=f"e.g. {path.rsplit('.', 1)[-1]}: 0.05")
+    return number
 
 
 def _name(name: Any, choices: set[str], path: str, kind: str) -> None:

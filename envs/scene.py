@@ -174,6 +174,12 @@ class SceneTask(composer.Task):
         if cue is not None and step == cue.visible_steps:
             physics.bind(self._cue_site).rgba = [0.0, 0.0, 0.0, 0.0]
 
+    def restore(self, physics: Any, step: int) -> None:
+        """A restored episode at control step ``step``: hide the cue if its visible steps are over."""
+        cue = self._spec.memory.cue if self._spec.memory else None
+        if cue is not None and step >= cue.visible_steps:
+            physics.bind(self._cue_site).rgba = [0.0, 0.0, 0.0, 0.0]
+
     def regions(self, physics: Any) -> dict[str, Region]:
         """Goal regions and bin insides, in the arena frame."""
         out = {n: Region(center=np.array(r.center), half=np.array(r.half)) for n, r in self._spec.scene.regions.items()}

@@ -12,9 +12,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from engine.errors import ConfigError, did_you_mean, raise_all
 from engine.runtime.components import Subgoal
-from engine.errors import ConfigError, did_you_mean
-from envs import predicates
+from envs import physical, predicates
 
 #: dm_control manipulation tasks this project wraps (feature observations; vision is a make_env option).
 BUILTINS = ("reach_site", "lift_brick", "place_brick", "place_cradle", "lift_large_box", "stack_2_bricks")
@@ -29,7 +29,7 @@ Range = tuple[float, float]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class PropSpec(_Strict):
@@ -137,23 +137,45 @@ class TaskSpec(_Strict):
 def validate_task(cfg: dict[str, Any] | TaskSpec) -> TaskSpec:
     """Validate one task config (the ``task:`` node) and return its :class:`TaskSpec`.
 
-    Raises :class:`~engine.errors.ConfigError` with a ``task.``-rooted key path on any problem: a schema
-    error, a plan verb nobody implements, or a name (prop, region, place, alias) that is not defined.
+    Raises :class:`~engine.errors.ConfigError` with a ``task.``-rooted key path on any problem — a schema
+    error, a plan verb nobody implements, a name (prop, region, place, alias) that is not defined, or a task
+    that makes no physical sense (:mod:`envs.physical`) — and :class:`~engine.errors.ConfigErrors` holding
+    every one when there are several, so a file with three mistakes is fixed in one go.
     """
+    spec, errors = task_problems(cfg)
+    raise_all(errors)
+    assert spec is not None
+    return spec
+
+
+def task_problems(cfg: dict[str, Any] | TaskSpec) -> tuple[TaskSpec | None, list[ConfigError]]:
+    """The spec (None if the schema failed) and every problem found, in file order."""
     if isinstance(cfg, TaskSpec):
         spec = cfg
     else:
         try:
             spec = TaskSpec.model_validate(cfg)
         except ValidationError as e:
-            raise _schema_error(e) from e
-    _check_kind(spec)
+            return None, _schema_errors(e)
+    errors = _collect(_check_kind, spec)
+    if errors:
+        return spec, errors
     names = task_entities(spec)
-    _check_plan(spec, names)
-    _check_memory(spec, names)
+    errors += _collect(_check_plan, spec, names)
+    errors += _collect(_check_memory, spec, names)
     if spec.success is not None:
-        predicates.parse(spec.success, "task.success", names)
-    return spec
+        errors += _collect(predicates.parse, spec.success, "task.success", names)
+    errors += physical.problems(spec)
+    return spec, errors
+
+
+def _collect(check: Any, *args: Any) -> list[ConfigError]:
+    """Run one check, which either reports a list of problems, raises the first, or passes."""
+    try:
+        found = check(*args)
+    except ConfigError as e:
+        return list(getattr(e, "errors", None) or [e])
+    return list(found) if isinstance(found, list) else []
 
 
 def task_entities(spec: TaskSpec) -> dict[str, str]:
@@ -182,48 +204,59 @@ BUILTIN_ENTITIES: dict[str, dict[str, str]] = {
 }
 
 
-def _schema_error(error: ValidationError) -> ConfigError:
-    first = error.errors()[0]
-    path = "task" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in first["loc"])
-    hint = ""
-    if first["type"] == "extra_forbidden":
-        parent = TaskSpec
-        hint = did_you_mean(str(first["loc"][-1]), parent.model_fields) if len(first["loc"]) == 1 else ""
-    return ConfigError(path, first["msg"], value=first.get("input"), hint=hint)
+def _schema_errors(error: ValidationError) -> list[ConfigError]:
+    out: dict[str, ConfigError] = {}
+    for err in error.errors():
+        loc = [p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-")))]
+        path = "task" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc)
+        hint = ""
+        if err["type"] == "extra_forbidden" and len(loc) == 1:
+            hint = did_you_mean(str(loc[-1]), TaskSpec.model_fields)
+        elif err["type"] == "finite_number":
+            hint = "write a finite number (no nan, no inf)"
+        elif err["type"] == "missing":
+            hint = "add it to the task file"
+        out.setdefault(path, ConfigError(path, err["msg"], value=err.get("input"), hint=hint))
+    return list(out.values())
 
 
-def _check_kind(spec: TaskSpec) -> None:
+def _check_kind(spec: TaskSpec) -> list[ConfigError]:
     if (spec.builtin is None) == (spec.scene is None):
         raise ConfigError("task", "set exactly one of 'builtin' and 'scene'",
                           hint=f"built-in tasks: {', '.join(BUILTINS)}")
     if spec.scene is not None and spec.success is None:
         raise ConfigError("task.success", "an authored scene needs a success predicate",
                           hint="e.g. success: {in_region: [box, zone]}")
+    errors: list[ConfigError] = []
     if spec.scene is not None:
         for name in spec.scene.place:
-            _known(name, spec.scene.props, f"task.scene.place.{name}", "prop")
-        for name, prop in spec.scene.props.items():
+            errors += _collect(_known, name, spec.scene.props, f"task.scene.place.{name}", "prop")
+        for name in spec.scene.props:
             if name not in spec.scene.place:
-                raise ConfigError(f"task.scene.place.{name}", f"prop '{name}' has no placement",
-                                  hint=f"add place: {{{name}: {{x: [lo, hi], y: [lo, hi]}}}}")
+                errors.append(ConfigError(f"task.scene.place.{name}", f"prop '{name}' has no placement",
+                                          hint=f"add place: {{{name}: {{x: [lo, hi], y: [lo, hi]}}}}"))
+    return errors
 
 
-def _check_plan(spec: TaskSpec, names: dict[str, str]) -> None:
-    for i, text in enumerate(spec.plan):
-        path = f"task.plan[{i}]"
-        try:
-            subgoal = Subgoal.parse(text)
-        except ValueError as e:
-            raise ConfigError(path, str(e), value=text) from e
-        if subgoal.verb not in VERBS:
-            raise ConfigError(path, f"unknown verb '{subgoal.verb}'", value=text,
-                              hint=_hint(subgoal.verb, VERBS))
-        for arg in subgoal.args:
-            _known(arg, names, path, "name", value=text)
-        if subgoal.verb == "return" and names.get(f"{subgoal.object}_start") != "place":
-            raise ConfigError(path, f"'return {subgoal.object}' needs a remembered place '{subgoal.object}_start'",
-                              value=text, hint=f"add memory: {{places: {{{subgoal.object}_start: "
-                                               f"{{object: {subgoal.object}}}}}}}")
+def _check_plan(spec: TaskSpec, names: dict[str, str]) -> list[ConfigError]:
+    return [e for i, text in enumerate(spec.plan) for e in _collect(_check_subgoal, i, text, names)]
+
+
+def _check_subgoal(i: int, text: str, names: dict[str, str]) -> None:
+    path = f"task.plan[{i}]"
+    try:
+        subgoal = Subgoal.parse(text)
+    except ValueError as e:
+        raise ConfigError(path, str(e), value=text) from e
+    if subgoal.verb not in VERBS:
+        raise ConfigError(path, f"unknown verb '{subgoal.verb}'", value=text,
+                          hint=_hint(subgoal.verb, VERBS))
+    for arg in subgoal.args:
+        _known(arg, names, path, "name", value=text)
+    if subgoal.verb == "return" and names.get(f"{subgoal.object}_start") != "place":
+        raise ConfigError(path, f"'return {subgoal.object}' needs a remembered place '{subgoal.object}_start'",
+                          value=text, hint=f"add memory: {{places: {{{subgoal.object}_start: "
+                                           f"{{object: {subgoal.object}}}}}}}")
 
 
 def _check_memory(spec: TaskSpec, names: dict[str, str]) -> None:

@@ -22,9 +22,10 @@ from engine.errors import ConfigError, EskError, did_you_mean
 EXIT_CONFIG = 2
 
 
-def die(code: int, message: str) -> NoReturn:
-    """Print one line to stderr and exit."""
-    sys.stderr.write(" ".join(message.split()) + "\n")
+def die(code: int, message: str, *more: str) -> NoReturn:
+    """Print one line (per message) to stderr and exit."""
+    for line in (message, *more):
+        sys.stderr.write(" ".join(line.split()) + "\n")
     sys.stderr.flush()
     sys.exit(code)
 
@@ -89,7 +90,7 @@ def run_and_report(func: Any) -> Any:
         if os.environ.get("ESK_DEBUG") or os.environ.get("HYDRA_FULL_ERROR"):
             raise
         if isinstance(ex, ConfigError):
-            die(EXIT_CONFIG, f"esk: config error: {ex.one_line()}")
+            die(EXIT_CONFIG, *(f"esk: config error: {e.one_line()}" for e in getattr(ex, "errors", None) or (ex,)))
         translated = config_error_from_hydra(ex)
         if translated is not None:
             die(EXIT_CONFIG, f"esk: config error: {translated.one_line()}")
