@@ -2,11 +2,39 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
 KINDS = ("drop_held", "push", "diverge")
+
+
+class _Params(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class DropHeldParams(_Params):
+    """``drop_held``: open the hand and send ``object`` (default: whatever is held) down."""
+
+    object: str | None = None
+
+
+class PushParams(_Params):
+    """``push``: displace ``object`` by ``delta`` (m) and stop it."""
+
+    object: str
+    delta: tuple[float, float, float] = (0.05, 0.0, 0.0)
+
+
+class DivergeParams(_Params):
+    """``diverge``: runaway velocities (``velocity``) or a NaN position (``nan``)."""
+
+    mode: Literal["velocity", "nan"] = "velocity"
+
+
+#: The params schema of each perturbation (validated at ``esk check``).
+PARAMS: dict[str, type[BaseModel]] = {"drop_held": DropHeldParams, "push": PushParams, "diverge": DivergeParams}
 #: Downward speed (m/s) given to a dropped object so the closing fingers cannot catch it again.
 _DROP_SPEED = 1.0
 

@@ -7,6 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from engine.registry import ENVS
+from envs.perturb import PARAMS as PERTURB_PARAMS
 from envs.task_spec import TaskSpec, validate_task
 
 
@@ -21,7 +22,7 @@ class DmControlParams(BaseModel):
     prop_features: bool = Field(True, description="include prop poses in the feature observations")
 
 
-@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), default_world=True)
+@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), fault_params=PERTURB_PARAMS, default_world=True)
 def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:
     """A dm_control manipulation task behind the EnvAdapter protocol."""
     from envs import make_env

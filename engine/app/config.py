@@ -16,7 +16,8 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 
 from engine.compile.compiled import CompiledLoop
 from engine.compile.compiler import compile_loop
-from engine.errors import ConfigError, did_you_mean
+from engine.app.fault_params import fault_param_errors
+from engine.errors import ConfigError, did_you_mean, raise_all
 from engine.runtime.faults import FaultSpec
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
 from engine.spec.loop import LoopSpec, Strict
@@ -176,6 +177,7 @@ def _check_components(app: AppConfig, compiled: CompiledLoop, params: Mapping[st
     for i, fault in enumerate(app.faults):
         if fault.physical and fault.kind.value not in perturbations:
             raise ConfigError(f"faults[{i}].kind", f"env '{app.env.name}' cannot perturb '{fault.kind.value}'", hint=f"it supports: {', '.join(perturbations) or 'none'}")
+    raise_all(fault_param_errors(app.faults, ENVS.entry(app.env.name).meta.get("fault_params", {})))
 
 
 # ---------------------------------------------------------------- pydantic errors -> ConfigError
@@ -186,11 +188,20 @@ def validate_model(model: type[M], data: Any, prefix: str) -> M:
     try:
         return model.model_validate(data)
     except ValidationError as e:
-        raise _config_error(model, e, data, prefix) from None
+        raise_all(_distinct([_config_error(model, one, data, prefix) for one in e.errors()]))
+        raise  # unreachable: a ValidationError has at least one error
 
 
-def _config_error(model: type[BaseModel], error: ValidationError, data: Any, prefix: str) -> ConfigError:
-    first = min(error.errors(), key=lambda err: len(err["loc"]))  # union members add noise deeper down
+def _distinct(errors: list[ConfigError]) -> list[ConfigError]:
+    """Every problem once: a union's members report the same key (or keys below it) several times."""
+    by_path: dict[str, ConfigError] = {}
+    for err in errors:
+        by_path.setdefault(err.path, err)
+    paths = list(by_path)
+    return [e for p, e in by_path.items() if not any(p != q and p.startswith((q + ".", q + "[")) for q in paths)]
+
+
+def _config_error(model: type[BaseModel], first: Any, data: Any, prefix: str) -> ConfigError:
     parts, node = _walk(first["loc"], data)
     path = _join(prefix, parts)
     kind = first["type"]
