@@ -29,6 +29,7 @@ class OracleParams(_Params):
     """The oracle verifier's settings."""
 
     max_chunks: PositiveInt = Field(12, description="chunks on one subgoal before it reports no progress")
+    patience: PositiveInt = Field(4, description="chunks in a row without getting 5 mm closer to the target before no_progress")
 
 
 class ScheduleParams(_Params):
@@ -66,7 +67,7 @@ def make_oracle(params: OracleParams, env: Any) -> Any:
         return env.make_oracle(max_chunks=params.max_chunks)
     from policies.oracle import OracleVerifier
 
-    return OracleVerifier(env, max_chunks=params.max_chunks)
+    return OracleVerifier(env, max_chunks=params.max_chunks, patience=params.patience)
 
 
 @VERIFIERS.register("schedule", params=ScheduleParams, routes=("advance", "continue", "finish"))

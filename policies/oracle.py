@@ -3,7 +3,9 @@ scripted expert's tolerances (:mod:`policies.checks`).
 
 Routes: ``advance`` (done, more subgoals follow), ``finish`` (the last subgoal is done), ``continue``
 (progressing), ``recover`` with a failure code (``object_dropped``, ``grasp_failed``, ``misplaced``,
-``no_progress``) when another chunk of the same subgoal will not fix things.
+``no_progress``, ``unreachable``) when another chunk of the same subgoal will not fix things. Progress is
+measured per chunk (:mod:`policies.progress`): ``no_progress`` after ``patience`` chunks without getting
+closer, ``unreachable`` when the target is out of the arm's reach, both with distance and trend as evidence.
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ import numpy as np
 from engine.runtime.components import Verdict, VerifyRequest
 from policies import checks
 from policies import geometry as geo
+from policies.progress import UNREACHABLE, ProgressMeter
 
-FAILURES = checks.FAILURES
+FAILURES = (*checks.FAILURES, UNREACHABLE)
 
 
 class OracleVerifier:
@@ -28,12 +31,18 @@ class OracleVerifier:
 
     needs_world = True
 
-    def __init__(self, env: Any = None, *, params: geo.Params | None = None, max_chunks: int = 12) -> None:
+    def __init__(self, env: Any = None, *, params: geo.Params | None = None, max_chunks: int = 12, patience: int = 4) -> None:
         self.env = env
         if params is None:
             params = geo.Params(**env.spec.expert.model_dump()) if env is not None else geo.Params()
         self.params = params
         self.max_chunks = int(max_chunks)
+        self.progress = ProgressMeter(patience=patience, reach=_reach(env))
+
+    def reset(self, seed: int) -> None:
+        """New episode: progress starts over."""
+        del seed
+        self.progress.reset()
 
     def verify(self, request: VerifyRequest) -> Verdict:
         """The verdict on ``request.subgoal`` given the world after the latest chunk."""
@@ -46,9 +55,23 @@ class OracleVerifier:
         if checks.is_done(world, subgoal, self.params, plan, index):
             last = not plan or index >= len(plan) - 1
             return Verdict(route="finish" if last else "advance", done=True, evidence=evidence)
+        stuck, progress = self.progress.update(world, subgoal, self.params, index, request.chunks_on_subgoal)
+        evidence.update(progress)
+        if stuck is not None:
+            return Verdict(route="recover", failure=stuck, evidence=evidence)
         if request.chunks_on_subgoal >= self.max_chunks:
-            return Verdict(route="recover", failure=checks.NO_PROGRESS, evidence=evidence)
+            return Verdict(route="recover", failure=checks.NO_PROGRESS, evidence={**evidence, "chunks": request.chunks_on_subgoal, "max_chunks": self.max_chunks})
         return Verdict(route="continue", evidence=evidence)
+
+
+def _reach(env: Any) -> Any:
+    """IK on the env's own model, when it has one (the dm_control adapter)."""
+    robot = getattr(env, "robot_model", None)
+    if robot is None:
+        return None
+    from envs.reach import ReachSolver
+
+    return ReachSolver(robot())
 
 
 def _evidence(world, subgoal) -> dict[str, Any]:

@@ -1,0 +1,101 @@
+"""Progress toward the active subgoal, measured per chunk: the distance from the pinch site to where the
+scripted expert's motion for that subgoal ends (its last waypoint).
+
+:class:`ProgressMeter` turns the history into failure codes a recovery can act on, with evidence:
+
+- ``unreachable`` — the target is out of the arm's reach (inverse kinematics on the task's own model,
+  :mod:`envs.reach`), evidence: target, IK residual, distance;
+- ``no_progress`` — ``patience`` chunks in a row without getting ``min_gain`` closer than the best so far,
+  evidence: distance, best, trend (the last distances, m).
+
+Verbs that only move the fingers (grasp, release) have no distance; their budget is the oracle's
+``max_chunks``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+NO_PROGRESS = "no_progress"
+UNREACHABLE = "unreachable"
+#: Verbs whose progress is a pinch-site distance.
+MOVING_VERBS = ("approach", "descend", "lift", "carry", "lower", "retreat", "reach", "press", "return", "place", "stack")
+
+
+@dataclass
+class _Attempt:
+    key: tuple[Any, ...]
+    distances: list[float] = field(default_factory=list)
+    best: float = float("inf")
+    stalled: int = 0
+    reach_checked: bool = False
+
+
+class ProgressMeter:
+    """Per-chunk progress of one subgoal attempt (a new subgoal, or fewer chunks than before, starts over)."""
+
+    def __init__(self, *, patience: int = 4, min_gain: float = 0.005, reach: Any = None) -> None:
+        self.patience, self.min_gain, self.reach = int(patience), float(min_gain), reach
+        self._attempt: _Attempt | None = None
+
+    def reset(self) -> None:
+        """New episode."""
+        self._attempt = None
+
+    def target(self, world: Any, subgoal: Any, params: Any) -> np.ndarray | None:
+        """Where the expert's motion for ``subgoal`` takes the pinch site now (None: no such point)."""
+        from policies.behaviours import BEHAVIOURS  # imports MuJoCo (the planner's waypoints)
+
+        if subgoal.verb not in MOVING_VERBS or subgoal.verb not in BEHAVIOURS:
+            return None
+        try:
+            motion = BEHAVIOURS[subgoal.verb](world, subgoal, params)
+        except (KeyError, ValueError, IndexError):
+            return None
+        return np.array(motion.waypoints[-1].pos, dtype=float) if motion.waypoints else None
+
+    def update(self, world: Any, subgoal: Any, params: Any, index: int, chunks: int) -> tuple[str | None, dict[str, Any]]:
+        """Fold in the world after the latest chunk; return ``(failure code or None, evidence)``."""
+        key = (index, subgoal.text)
+        attempt = self._attempt
+        if attempt is None or attempt.key != key or chunks < len(attempt.distances):
+            attempt = self._attempt = _Attempt(key)
+        goal = self.target(world, subgoal, params)
+        if goal is None or chunks <= 0:
+            return None, {}
+        distance = float(np.linalg.norm(np.asarray(world.pinch_pos) - goal))
+        attempt.distances.append(distance)
+        evidence = {"distance": round(distance, 4), "target": [round(float(v), 4) for v in goal]}
+        if not attempt.reach_checked and self.reach is not None:
+            attempt.reach_checked = True
+            residual = float(self.reach.error(goal, start=world.arm_qpos))
+            if residual > self.reach_tolerance:
+                return UNREACHABLE, {**evidence, "residual": round(residual, 4)}
+        if distance < attempt.best - self.min_gain:
+            attempt.best, attempt.stalled = distance, 0
+        else:
+            attempt.stalled += 1
+        evidence.update(best=round(attempt.best, 4), trend=[round(d, 4) for d in attempt.distances[-(self.patience + 1):]])
+        if attempt.stalled >= self.patience:
+            return NO_PROGRESS, evidence
+        return None, evidence
+
+    @property
+    def reach_tolerance(self) -> float:
+        """IK residual (m) above which a target is unreachable."""
+        from envs.reach import TOLERANCE
+
+        return TOLERANCE
+
+
+def in_words(code: str, evidence: dict[str, Any]) -> str:
+    """The evidence as a sentence for a console line."""
+    if code == UNREACHABLE:
+        return f"target {evidence.get('target')} is out of the arm's reach (IK misses it by {evidence.get('residual', 0):.3f} m; the hand is {evidence.get('distance', 0):.3f} m away)"
+    if code == NO_PROGRESS and "trend" in evidence:
+        trend = ", ".join(f"{d:.3f}" for d in evidence["trend"])
+        return f"the hand stopped getting closer: {evidence['distance']:.3f} m from the target, best {evidence['best']:.3f} m, last distances {trend} m"
+    return ", ".join(f"{k} {v}" for k, v in evidence.items())
