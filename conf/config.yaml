@@ -13,6 +13,7 @@ defaults:
   - _self_
 
 seed: 0            # episode i uses seed + i
+fork: null        # TRACE@STEP: start every episode from the physics state a trace saved at env step STEP
 faults: []         # fault injection, e.g. [{kind: nan_chunk, at_chunk: 2}] (see engine/faults.py)
 
 run:

@@ -121,6 +121,18 @@ class ManipulationEnv:
         """The episode's state now (physics and counters), for replay and fork."""
         return EnvState(get_state(self.physics), self._steps, [list(k) for k in sorted(self._latched)])
 
+    def state_recorder(self, trace_path: Any) -> Any:
+        """An observer saving :meth:`state` beside ``trace_path`` at every chunk boundary."""
+        from envs.states_file import StateRecorder
+
+        return StateRecorder(self, trace_path)
+
+    def saved_states(self, trace_path: Any) -> list[tuple[dict[str, Any], EnvState]]:
+        """The states a :meth:`state_recorder` saved beside ``trace_path``."""
+        from envs.states_file import read_states
+
+        return read_states(trace_path)
+
     def restore(self, state: EnvState) -> None:
         """Continue the current episode (reset with its seed first) from a saved :meth:`state`."""
         set_state(self.physics, state.physics)

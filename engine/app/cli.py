@@ -181,9 +181,10 @@ def main(argv: list[str] | None = None) -> None:
     except EskError as e:
         die(EXIT_CONFIG, f"esk: config error: {e}")
     flags, overrides = split_args(rest)
-    if verb == "report" and overrides and "=" not in overrides[0]:
-        overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
-    quiet = _QUIET if verb in ("check", "graph", "report") else []
+    positional = {"report": "report.dir", "replay": "+replay.trace"}.get(verb)
+    if positional and overrides and "=" not in overrides[0]:
+        overrides = [f"{positional}={overrides[0]}", *overrides[1:]]  # esk report DIR, esk replay TRACE
+    quiet = _QUIET if verb in ("check", "graph", "report", "replay", "schema") else []
     sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]
     app = table[verb]
     (app if verb in VERBS else app.load())()

@@ -97,6 +97,7 @@ class AppConfig(Strict):
     ablation: dict[str, Any] = Field({}, description="which ablation this config is (set by conf/ablation)")
     experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
     report: ReportSpec = ReportSpec()
+    fork: str | None = Field(None, description="TRACE@STEP: start every episode from the state that trace saved at env step STEP")
 
 
 @dataclass(frozen=True)

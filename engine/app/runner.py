@@ -56,6 +56,10 @@ def _make(registry: Registry[Any], v: Validated, slot: str, *args: Any) -> Any:
 def build_components(v: Validated) -> Components:
     """Instantiate env, scheduler, actor, verifier and planner from their registries."""
     env = _make(ENVS, v, "env", v.task)
+    if v.app.fork:
+        from engine.app.fork import ForkedEnv
+
+        env = ForkedEnv(env, v.app.fork)
     return Components(
         env=env,
         scheduler=_make(SCHEDULERS, v, "scheduler", v.compiled, v.app.seed),
@@ -153,8 +157,11 @@ def _one_episode(loop: AgentLoop, v: Validated, out_dir: Path, i: int) -> Episod
     path = out_dir / "traces" / f"episode_{i:04d}.jsonl"
     if trace_cfg.enabled:
         writer = TraceWriter(path, values=trace_cfg.values, inline_max=trace_cfg.inline_max)
+    observers: list[Any] = [writer] if writer else []
+    if writer and hasattr(loop.env, "state_recorder"):
+        observers.append(loop.env.state_recorder(path))  # physics at every chunk boundary, for replay and fork
     try:
-        result = loop.run_episode(v.app.seed + i, episode=i, observers=[writer] if writer else [])
+        result = loop.run_episode(v.app.seed + i, episode=i, observers=observers)
     finally:
         if writer:
             writer.close()
