@@ -21,6 +21,8 @@ import numpy as np
 
 NO_PROGRESS = "no_progress"
 UNREACHABLE = "unreachable"
+#: Metres of progress one radian of wrist turn still to do counts for.
+TURN_WEIGHT = 0.05
 #: Verbs whose progress is a pinch-site distance.
 MOVING_VERBS = ("approach", "descend", "lift", "carry", "lower", "retreat", "reach", "press", "return", "place", "stack")
 
@@ -29,7 +31,7 @@ MOVING_VERBS = ("approach", "descend", "lift", "carry", "lower", "retreat", "rea
 class _Attempt:
     key: tuple[Any, ...]
     distances: list[float] = field(default_factory=list)
-    best: float = float("inf")
+    best: float = float("inf")  # best distance + TURN_WEIGHT * turn so far
     stalled: int = 0
     reach_checked: bool = False
 
@@ -45,8 +47,8 @@ class ProgressMeter:
         """New episode."""
         self._attempt = None
 
-    def target(self, world: Any, subgoal: Any, params: Any) -> np.ndarray | None:
-        """Where the expert's motion for ``subgoal`` takes the pinch site now (None: no such point)."""
+    def target(self, world: Any, subgoal: Any, params: Any) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """Where (and how turned) the expert's motion for ``subgoal`` takes the pinch site now (None: nowhere)."""
         from policies.behaviours import BEHAVIOURS  # imports MuJoCo (the planner's waypoints)
 
         if subgoal.verb not in MOVING_VERBS or subgoal.verb not in BEHAVIOURS:
@@ -55,7 +57,10 @@ class ProgressMeter:
             motion = BEHAVIOURS[subgoal.verb](world, subgoal, params)
         except (KeyError, ValueError, IndexError):
             return None
-        return np.array(motion.waypoints[-1].pos, dtype=float) if motion.waypoints else None
+        if not motion.waypoints:
+            return None
+        last = motion.waypoints[-1]
+        return np.array(last.pos, dtype=float), last.rot
 
     def update(self, world: Any, subgoal: Any, params: Any, index: int, chunks: int) -> tuple[str | None, dict[str, Any]]:
         """Fold in the world after the latest chunk; return ``(failure code or None, evidence)``."""
@@ -63,22 +68,26 @@ class ProgressMeter:
         attempt = self._attempt
         if attempt is None or attempt.key != key or chunks < len(attempt.distances):
             attempt = self._attempt = _Attempt(key)
-        goal = self.target(world, subgoal, params)
-        if goal is None or chunks <= 0:
+        found = self.target(world, subgoal, params)
+        if found is None or chunks <= 0:
             return None, {}
+        goal, rot = found
         distance = float(np.linalg.norm(np.asarray(world.pinch_pos) - goal))
+        turn = _angle(world.pinch_rmat, rot) if rot is not None else 0.0
+        # a wrist turn is progress too: 5 cm of distance per radian still to turn
+        score = distance + TURN_WEIGHT * turn
         attempt.distances.append(distance)
-        evidence = {"distance": round(distance, 4), "target": [round(float(v), 4) for v in goal]}
+        evidence = {"distance": round(distance, 4), "turn": round(turn, 3), "target": [round(float(v), 4) for v in goal]}
         if not attempt.reach_checked and self.reach is not None:
             attempt.reach_checked = True
             residual = float(self.reach.error(goal, start=world.arm_qpos))
             if residual > self.reach_tolerance:
                 return UNREACHABLE, {**evidence, "residual": round(residual, 4)}
-        if distance < attempt.best - self.min_gain:
-            attempt.best, attempt.stalled = distance, 0
+        if score < attempt.best - self.min_gain:
+            attempt.best, attempt.stalled = score, 0
         else:
             attempt.stalled += 1
-        evidence.update(best=round(attempt.best, 4), trend=[round(d, 4) for d in attempt.distances[-(self.patience + 1):]])
+        evidence.update(best=round(min(attempt.distances), 4), trend=[round(d, 4) for d in attempt.distances[-(self.patience + 1):]])
         if attempt.stalled >= self.patience:
             return NO_PROGRESS, evidence
         return None, evidence
@@ -89,6 +98,12 @@ class ProgressMeter:
         from envs.reach import TOLERANCE
 
         return TOLERANCE
+
+
+def _angle(a: Any, b: Any) -> float:
+    """Rotation angle (rad) between two rotation matrices."""
+    cos = (np.trace(np.asarray(b).T @ np.asarray(a)) - 1.0) / 2.0
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 def in_words(code: str, evidence: dict[str, Any]) -> str:
