@@ -77,8 +77,17 @@ def _size(name: str, prop: Any) -> list[ConfigError]:
     want = SIZE_LENGTH.get(prop.shape)
     if want is None or len(prop.size) == want:
         return []
-    meaning = {"box": "half extents x, y, z", "cylinder": "radius, half height", "bin": "inner half extents x, y and wall height"}[prop.shape]
-    return [ConfigError(f"task.scene.props.{name}.size", f"a {prop.shape} takes {want} sizes ({meaning}), got {len(prop.size)}", value=list(prop.size), hint=f"e.g. size: {[0.02] * want}")]
+    meaning = {"box": "half extents x, y, z", "cylinder": "radius, half height", "bin": "inner half extents x, y and wall height"}[
+        prop.shape
+    ]
+    return [
+        ConfigError(
+            f"task.scene.props.{name}.size",
+            f"a {prop.shape} takes {want} sizes ({meaning}), got {len(prop.size)}",
+            value=list(prop.size),
+            hint=f"e.g. size: {[0.02] * want}",
+        )
+    ]
 
 
 def _fits_hand(name: str, prop: Any) -> list[ConfigError]:
@@ -90,7 +99,14 @@ def _fits_hand(name: str, prop: Any) -> list[ConfigError]:
         return []
     if width <= HAND_OPEN_WIDTH:
         return []
-    return [ConfigError(f"task.scene.props.{name}.size", f"'{name}' is {width:.3f} m across its narrowest side; the open hand spans only {HAND_OPEN_WIDTH} m", value=list(prop.size), hint=f"make it at most {HAND_OPEN_WIDTH / 2:.3f} half-width on one horizontal axis, or drop the grasping subgoals")]
+    return [
+        ConfigError(
+            f"task.scene.props.{name}.size",
+            f"'{name}' is {width:.3f} m across its narrowest side; the open hand spans only {HAND_OPEN_WIDTH} m",
+            value=list(prop.size),
+            hint=f"make it at most {HAND_OPEN_WIDTH / 2:.3f} half-width on one horizontal axis, or drop the grasping subgoals",
+        )
+    ]
 
 
 def _range(path: str, place: Any) -> list[ConfigError]:
@@ -100,7 +116,14 @@ def _range(path: str, place: Any) -> list[ConfigError]:
         if lo > hi:
             out.append(ConfigError(f"{path}.{axis}", f"range [{lo:g}, {hi:g}] is reversed", value=[lo, hi], hint=f"write [{hi:g}, {lo:g}]"))
         elif axis != "yaw" and max(abs(lo), abs(hi)) > TABLE_HALF:
-            out.append(ConfigError(f"{path}.{axis}", f"range [{lo:g}, {hi:g}] leaves the table (|{axis}| ≤ {TABLE_HALF} m)", value=[lo, hi], hint="keep start ranges within the arm's workspace, about ±0.2 m around the origin"))
+            out.append(
+                ConfigError(
+                    f"{path}.{axis}",
+                    f"range [{lo:g}, {hi:g}] leaves the table (|{axis}| ≤ {TABLE_HALF} m)",
+                    value=[lo, hi],
+                    hint="keep start ranges within the arm's workspace, about ±0.2 m around the origin",
+                )
+            )
     return out
 
 
@@ -110,15 +133,25 @@ def _region(name: str, region: Any) -> list[ConfigError]:
         return [ConfigError(f"{path}.half", "half extents must be positive", value=list(region.half), hint="e.g. half: [0.05, 0.05, 0.03]")]
     x, y, _ = region.center
     if max(abs(x), abs(y)) > TABLE_HALF:
-        return [ConfigError(f"{path}.center", f"({x:g}, {y:g}) is off the table (|x|, |y| ≤ {TABLE_HALF} m)", value=list(region.center), hint="move the region next to the arm, within about 0.2 m of the origin")]
+        return [
+            ConfigError(
+                f"{path}.center",
+                f"({x:g}, {y:g}) is off the table (|x|, |y| ≤ {TABLE_HALF} m)",
+                value=list(region.center),
+                hint="move the region next to the arm, within about 0.2 m of the origin",
+            )
+        ]
     return []
 
 
 def _unreachable(path: str, what: str, x: float, y: float, z: float) -> ConfigError:
     r = math.hypot(x - BASE[0], y - BASE[1])
     lo, hi = reach_limits(z)
-    return ConfigError(path, f"{what} is out of the arm's reach: {r:.2f} m from its base at ({BASE[0]:g}, {BASE[1]:g}), pinch height {z:.2f} m, reach {lo:.2f}..{hi:.2f} m",
-                       hint="move it closer to the workspace centre (0, 0)")
+    return ConfigError(
+        path,
+        f"{what} is out of the arm's reach: {r:.2f} m from its base at ({BASE[0]:g}, {BASE[1]:g}), pinch height {z:.2f} m, reach {lo:.2f}..{hi:.2f} m",
+        hint="move it closer to the workspace centre (0, 0)",
+    )
 
 
 def _grasp_height(prop: Any) -> float:
@@ -181,7 +214,13 @@ def check_reset(env: Any, solver: Any) -> None:
             continue
         error = solver.error(body.pos, start=world.arm_qpos)
         if error > TOLERANCE:
-            raise InfraFailure("task_invalid", f"'{name}' starts out of the arm's reach at {_fmt(body.pos)} (IK residual {error:.3f} m)", object=name, pos=[float(v) for v in body.pos], residual=round(error, 4))
+            raise InfraFailure(
+                "task_invalid",
+                f"'{name}' starts out of the arm's reach at {_fmt(body.pos)} (IK residual {error:.3f} m)",
+                object=name,
+                pos=[float(v) for v in body.pos],
+                residual=round(error, 4),
+            )
 
 
 def _grasped(env: Any) -> list[str]:

@@ -54,7 +54,13 @@ class StateRecorder:
         assert self._rows is not None and self._index is not None
         self._rows.write(np.ascontiguousarray(state.physics, dtype="<f8").tobytes())
         self._rows.flush()
-        line = {"row": self._count, "step": int(step), "env_steps": int(state.steps), "size": int(state.physics.size), "latched": state.latched}
+        line = {
+            "row": self._count,
+            "step": int(step),
+            "env_steps": int(state.steps),
+            "size": int(state.physics.size),
+            "latched": state.latched,
+        }
         self._index.write(json.dumps(line) + "\n")
         self._index.flush()
         self._count += 1
@@ -71,7 +77,9 @@ def read_states(trace_path: str | Path) -> list[tuple[dict[str, Any], EnvState]]
     """Every saved ``(index line, EnvState)`` of a trace, in order (a torn last row is dropped)."""
     rows_path, index_path = states_paths(trace_path)
     if not rows_path.is_file() or not index_path.is_file():
-        raise FileNotFoundError(f"{trace_path}: no saved physics states beside it ({rows_path.name}); record the run with this version of esk")
+        raise FileNotFoundError(
+            f"{trace_path}: no saved physics states beside it ({rows_path.name}); record the run with this version of esk"
+        )
     data = np.fromfile(rows_path, dtype="<f8")
     out = []
     offset = 0

@@ -87,7 +87,7 @@ class ProgressMeter:
             attempt.best, attempt.stalled = score, 0
         else:
             attempt.stalled += 1
-        evidence.update(best=round(min(attempt.distances), 4), trend=[round(d, 4) for d in attempt.distances[-(self.patience + 1):]])
+        evidence.update(best=round(min(attempt.distances), 4), trend=[round(d, 4) for d in attempt.distances[-(self.patience + 1) :]])
         if attempt.stalled >= self.patience:
             return NO_PROGRESS, evidence
         return None, evidence

@@ -36,8 +36,13 @@ class OutOfBoundsParams(_Params):
 
 #: Runtime faults and their params.
 RUNTIME_FAULT_PARAMS: dict[str, type[BaseModel]] = {
-    "nan_chunk": NoParams, "inf_chunk": NoParams, "wrong_shape_chunk": NoParams, "empty_chunk": NoParams,
-    "long_chunk": LongChunkParams, "out_of_bounds_chunk": OutOfBoundsParams, "stale_observation": NoParams,
+    "nan_chunk": NoParams,
+    "inf_chunk": NoParams,
+    "wrong_shape_chunk": NoParams,
+    "empty_chunk": NoParams,
+    "long_chunk": LongChunkParams,
+    "out_of_bounds_chunk": OutOfBoundsParams,
+    "stale_observation": NoParams,
 }
 
 

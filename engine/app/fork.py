@@ -19,7 +19,12 @@ def parse_fork(value: str) -> tuple[Path, int]:
     """``TRACE@STEP`` → (trace path, env step); a bad value is a :class:`ConfigError` at ``fork``."""
     path, sep, step = str(value).rpartition("@")
     if not sep or not step.strip().isdigit():
-        raise ConfigError("fork", "expected TRACE@STEP (a trace file and the env step of a chunk boundary)", value=value, hint="e.g. fork=outputs/…/traces/episode_0000.jsonl@64")
+        raise ConfigError(
+            "fork",
+            "expected TRACE@STEP (a trace file and the env step of a chunk boundary)",
+            value=value,
+            hint="e.g. fork=outputs/…/traces/episode_0000.jsonl@64",
+        )
     trace = Path(path)
     if not trace.is_file():
         raise ConfigError("fork", f"no trace file '{trace}'", value=value, hint="give the path of an episode_NNNN.jsonl of an earlier run")
@@ -44,7 +49,9 @@ class ForkedEnv:
         by_step = {meta["env_steps"]: state for meta, state in states}
         if self.env_step not in by_step:
             steps = ", ".join(str(s) for s in sorted(by_step))
-            raise ConfigError("fork", f"the trace saved no state at env step {self.env_step}", value=fork, hint=f"chunk boundaries saved: {steps}")
+            raise ConfigError(
+                "fork", f"the trace saved no state at env step {self.env_step}", value=fork, hint=f"chunk boundaries saved: {steps}"
+            )
         self.state = by_step[self.env_step]
 
     def reset(self, seed: int) -> None:

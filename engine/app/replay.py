@@ -36,7 +36,9 @@ def _chunks(trace: Any) -> list[tuple[np.ndarray, int, bool]]:
             perturbed = True
         elif isinstance(ev, ChunkExecuted):
             if pending is None:
-                raise EskError(f"{trace.path}: a chunk ran at step {ev.step} but its actions are not in the trace; record with run.trace.values=true")
+                raise EskError(
+                    f"{trace.path}: a chunk ran at step {ev.step} but its actions are not in the trace; record with run.trace.values=true"
+                )
             out.append((np.asarray(pending)[: ev.executed], ev.env_steps, perturbed))
             pending, perturbed = None, False
     return out
@@ -52,11 +54,18 @@ def replay(trace_path: str | Path, echo: Any = print) -> dict[str, Any]:
     load_all()
     path = Path(trace_path)
     if not path.is_file():
-        raise ConfigError("replay.trace", f"no trace file '{path}'", value=str(path), hint="usage: esk replay RUN_DIR/traces/episode_0000.jsonl")
+        raise ConfigError(
+            "replay.trace", f"no trace file '{path}'", value=str(path), hint="usage: esk replay RUN_DIR/traces/episode_0000.jsonl"
+        )
     trace = read_trace(path)
     config = path.parent.parent / "config.yaml"
     if not config.is_file():
-        raise ConfigError("replay.trace", f"no config.yaml in the run dir {config.parent}", value=str(path), hint="replay a trace inside the run dir esk run wrote")
+        raise ConfigError(
+            "replay.trace",
+            f"no config.yaml in the run dir {config.parent}",
+            value=str(path),
+            hint="replay a trace inside the run dir esk run wrote",
+        )
     resolved = yaml.safe_load(config.read_text(encoding="utf-8"))
     resolved["faults"] = []  # perturbations come from the recording
     env = build_components(validate_config(resolved)).env
@@ -114,7 +123,9 @@ def replay_app(cfg: DictConfig) -> None:
     r = replay(trace)
     if r["identical"] and r.get("outcome_matches"):
         note = f", {r['perturbations']} perturbation(s) taken from the recording" if r["perturbations"] else ""
-        print(f"replay {trace}: {r['chunks']} chunks, {r['env_steps']} env steps — physics bit-identical at every chunk boundary{note}; outcome {'success' if r['success'] else 'failure'} as recorded")
+        print(
+            f"replay {trace}: {r['chunks']} chunks, {r['env_steps']} env steps — physics bit-identical at every chunk boundary{note}; outcome {'success' if r['success'] else 'failure'} as recorded"
+        )
         return
     if not r["identical"]:
         d = r["first_difference"]

@@ -23,8 +23,9 @@ ESK = str(Path(sys.executable).with_name("esk"))
 def esk_process(*args: str) -> tuple[int, str, str]:
     """``esk ARGS`` in a child process: an in-process ``esk run`` after MuJoCo was first imported under
     pytest's capture (as the world fixtures do) dies with "I/O operation on closed file"."""
-    done = subprocess.run([ESK, *args], capture_output=True, text=True, timeout=300)
+    done = subprocess.run([ESK, *args], capture_output=True, text=True, timeout=300, check=False)
     return done.returncode, done.stdout, done.stderr
+
 
 BASE = yaml.safe_load((TASK_DIR / "put_box_in_zone.yaml").read_text())
 
@@ -46,28 +47,47 @@ def _set(path: str, value):
         for key in parents:
             node = node[key]
         node[leaf] = value
+
     return edit
 
 
 PHYSICAL = [  # (edit, the line it must print)
-    (_set("scene.regions.green_zone.center", [0.1, -0.45, 0.03]),
-     "esk: config error: task.scene.regions.green_zone.center: region 'green_zone' is out of the arm's reach: 0.86 m from its base at (0, 0.4), pinch height 0.12 m, reach 0.12..0.73 m; move it closer to the workspace centre (0, 0)"),
-    (_set("scene.place.red_box.x", [1.1, 1.3]),
-     "esk: config error: task.scene.place.red_box.x: range [1.1, 1.3] leaves the table (|x| ≤ 1.0 m); keep start ranges within the arm's workspace, about ±0.2 m around the origin"),
-    (_set("scene.place.red_box.x", [0.15, -0.15]),
-     "esk: config error: task.scene.place.red_box.x: range [0.15, -0.15] is reversed; write [-0.15, 0.15]"),
-    (_set("scene.props.red_box.size", [0.02, 0.02]),
-     "esk: config error: task.scene.props.red_box.size: a box takes 3 sizes (half extents x, y, z), got 2; e.g. size: [0.02, 0.02, 0.02]"),
-    (_set("scene.props.red_box.size", [0.09, 0.09, 0.02]),
-     "esk: config error: task.scene.props.red_box.size: 'red_box' is 0.180 m across its narrowest side; the open hand spans only 0.108 m; make it at most 0.054 half-width on one horizontal axis, or drop the grasping subgoals"),
-    (_set("success", {"near": {"object": "red_box", "to": "green_zone", "within": -1}}),
-     "esk: config error: task.success.near.within: must be a finite number above zero; e.g. within: 0.05"),
-    (_set("scene.regions.green_zone.center", [float("nan"), 0.1, 0.03]),
-     "esk: config error: task.scene.regions.green_zone.center[0]: Input should be a finite number; write a finite number (no nan, no inf)"),
+    (
+        _set("scene.regions.green_zone.center", [0.1, -0.45, 0.03]),
+        "esk: config error: task.scene.regions.green_zone.center: region 'green_zone' is out of the arm's reach: 0.86 m from its base at (0, 0.4), pinch height 0.12 m, reach 0.12..0.73 m; move it closer to the workspace centre (0, 0)",
+    ),
+    (
+        _set("scene.place.red_box.x", [1.1, 1.3]),
+        "esk: config error: task.scene.place.red_box.x: range [1.1, 1.3] leaves the table (|x| ≤ 1.0 m); keep start ranges within the arm's workspace, about ±0.2 m around the origin",
+    ),
+    (
+        _set("scene.place.red_box.x", [0.15, -0.15]),
+        "esk: config error: task.scene.place.red_box.x: range [0.15, -0.15] is reversed; write [-0.15, 0.15]",
+    ),
+    (
+        _set("scene.props.red_box.size", [0.02, 0.02]),
+        "esk: config error: task.scene.props.red_box.size: a box takes 3 sizes (half extents x, y, z), got 2; e.g. size: [0.02, 0.02, 0.02]",
+    ),
+    (
+        _set("scene.props.red_box.size", [0.09, 0.09, 0.02]),
+        "esk: config error: task.scene.props.red_box.size: 'red_box' is 0.180 m across its narrowest side; the open hand spans only 0.108 m; make it at most 0.054 half-width on one horizontal axis, or drop the grasping subgoals",
+    ),
+    (
+        _set("success", {"near": {"object": "red_box", "to": "green_zone", "within": -1}}),
+        "esk: config error: task.success.near.within: must be a finite number above zero; e.g. within: 0.05",
+    ),
+    (
+        _set("scene.regions.green_zone.center", [float("nan"), 0.1, 0.03]),
+        "esk: config error: task.scene.regions.green_zone.center[0]: Input should be a finite number; write a finite number (no nan, no inf)",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("edit", "line"), PHYSICAL, ids=["unreachable_zone", "off_table_range", "reversed_range", "bad_size", "too_wide_for_hand", "negative_tolerance", "nan"])
+@pytest.mark.parametrize(
+    ("edit", "line"),
+    PHYSICAL,
+    ids=["unreachable_zone", "off_table_range", "reversed_range", "bad_size", "too_wide_for_hand", "negative_tolerance", "nan"],
+)
 def test_each_physical_check_fails_at_check_with_its_key_path(tmp_path, edit, line):
     code, lines = _check_task(tmp_path, edit)
     assert code == 2 and lines == [line]
@@ -83,6 +103,7 @@ def test_three_errors_in_one_file_print_three_lines(tmp_path):
         cfg["plan"].append("fly red_box")
         cfg["scene"]["place"]["red_box"]["x"] = [0.15, -0.15]
         cfg["success"] = {"near": {"object": "red_box", "to": "green_zne"}}
+
     code, lines = _check_task(tmp_path, edit)
     assert code == 2
     assert lines == [
@@ -139,7 +160,14 @@ def test_no_progress_is_reported_with_distance_and_trend_on_a_stuck_episode(worl
 
     env = world_env("put_box_in_zone")
     v = validated(["task=put_box_in_zone", "loop.budgets.recoveries=1", "loop.skills.recover.params.strategies.no_progress=abort"])
-    loop = AgentLoop(v.compiled, env, RuleScheduler(v.compiled), actor=_hovering(env), verifier=make_oracle(v.params["verifier"], env), planner=TemplatePlanner())
+    loop = AgentLoop(
+        v.compiled,
+        env,
+        RuleScheduler(v.compiled),
+        actor=_hovering(env),
+        verifier=make_oracle(v.params["verifier"], env),
+        planner=TemplatePlanner(),
+    )
     events: list = []
 
     class Collect:
