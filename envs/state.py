@@ -2,7 +2,7 @@
 start, ctrl, applied forces, mocap, eq_active, userdata) as one float64 vector — what makes the next
 ``mj_step`` bit-identical — plus the adapter's own counters (control steps, latched predicates).
 
-Saved at every chunk boundary into ``<trace>.states`` (raw float64 rows) with an index ``<trace>.states.jsonl``
+Saved at every chunk boundary into ``<trace>.states`` (raw float64 rows) with an index ``<trace>.states.index``
 (:mod:`envs.states_file`), read back by ``esk replay`` and ``esk run fork=TRACE@STEP``.
 """
 

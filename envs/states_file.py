@@ -1,5 +1,5 @@
 """Physics states at every chunk boundary, beside the trace: ``<trace>.states`` holds raw float64 rows
-(one MuJoCo integration state each, ~1–2 KB), ``<trace>.states.jsonl`` one line per row (loop step, env
+(one MuJoCo integration state each, ~1–2 KB), ``<trace>.states.index`` one line per row (loop step, env
 step, latched predicates). Both are appended and flushed as the episode runs, like the trace itself.
 
 :class:`StateRecorder` is an observer the runner adds next to the trace writer (rows at the episode start
@@ -20,7 +20,7 @@ from envs.state import EnvState
 def states_paths(trace_path: str | Path) -> tuple[Path, Path]:
     """The binary rows and their index next to a trace file."""
     trace_path = Path(trace_path)
-    return trace_path.with_name(trace_path.stem + ".states"), trace_path.with_name(trace_path.stem + ".states.jsonl")
+    return trace_path.with_name(trace_path.stem + ".states"), trace_path.with_name(trace_path.stem + ".states.index")
 
 
 class StateRecorder:

@@ -34,6 +34,7 @@ class _Attempt:
     best: float = float("inf")  # best distance + TURN_WEIGHT * turn so far
     stalled: int = 0
     reach_checked: bool = False
+    goal: Any = None  # (position, rotation) the expert's motion ends at, computed once per attempt
 
 
 class ProgressMeter:
@@ -66,12 +67,15 @@ class ProgressMeter:
         """Fold in the world after the latest chunk; return ``(failure code or None, evidence)``."""
         key = (index, subgoal.text)
         attempt = self._attempt
-        if attempt is None or attempt.key != key or chunks < len(attempt.distances):
+        if attempt is None or attempt.key != key or chunks - 1 < len(attempt.distances):
             attempt = self._attempt = _Attempt(key)
-        found = self.target(world, subgoal, params)
-        if found is None or chunks <= 0:
+        if chunks < 2:  # most subgoals are done in one chunk: measure from the second on (the target costs ~40 ms)
             return None, {}
-        goal, rot = found
+        if attempt.goal is None:
+            attempt.goal = self.target(world, subgoal, params) or ()
+        if not attempt.goal:
+            return None, {}
+        goal, rot = attempt.goal
         distance = float(np.linalg.norm(np.asarray(world.pinch_pos) - goal))
         turn = _angle(world.pinch_rmat, rot) if rot is not None else 0.0
         # a wrist turn is progress too: 5 cm of distance per radian still to turn
@@ -104,13 +108,3 @@ def _angle(a: Any, b: Any) -> float:
     """Rotation angle (rad) between two rotation matrices."""
     cos = (np.trace(np.asarray(b).T @ np.asarray(a)) - 1.0) / 2.0
     return float(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-
-def in_words(code: str, evidence: dict[str, Any]) -> str:
-    """The evidence as a sentence for a console line."""
-    if code == UNREACHABLE:
-        return f"target {evidence.get('target')} is out of the arm's reach (IK misses it by {evidence.get('residual', 0):.3f} m; the hand is {evidence.get('distance', 0):.3f} m away)"
-    if code == NO_PROGRESS and "trend" in evidence:
-        trend = ", ".join(f"{d:.3f}" for d in evidence["trend"])
-        return f"the hand stopped getting closer: {evidence['distance']:.3f} m from the target, best {evidence['best']:.3f} m, last distances {trend} m"
-    return ", ".join(f"{k} {v}" for k, v in evidence.items())

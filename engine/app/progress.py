@@ -70,6 +70,10 @@ class RunProgress:
             f"episode {row['episode']} seed {row['seed']}: {verdict} ({row['reason']}) in {row['env_steps']} env steps, "
             f"{row['chunks']} chunks, {row['recoveries']} recoveries, {row['blocked']} blocked, {row['infra_failures']} infra, {row['wall_s']:.2f}s{note}"
         )
+        if row.get("failure"):
+            from engine.report.explain import one_line
+
+            self.console.print(f"  failed {one_line(row['failure'])}", markup=False, highlight=False)
         self.progress.update(self.task, advance=1, status=f"{self.successes}/{self.finished} succeeded")
 
 

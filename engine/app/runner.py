@@ -27,6 +27,7 @@ from engine.runtime.faults import FaultInjector
 from engine.runtime.loop import AgentLoop, EpisodeResult
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
 from engine.record.trace import TraceWriter
+from engine.report.explain import FailureExplainer
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -157,7 +158,8 @@ def _one_episode(loop: AgentLoop, v: Validated, out_dir: Path, i: int) -> Episod
     path = out_dir / "traces" / f"episode_{i:04d}.jsonl"
     if trace_cfg.enabled:
         writer = TraceWriter(path, values=trace_cfg.values, inline_max=trace_cfg.inline_max)
-    observers: list[Any] = [writer] if writer else []
+    explainer = FailureExplainer()
+    observers: list[Any] = [explainer, writer] if writer else [explainer]
     if writer and hasattr(loop.env, "state_recorder"):
         observers.append(loop.env.state_recorder(path))  # physics at every chunk boundary, for replay and fork
     try:
@@ -166,6 +168,7 @@ def _one_episode(loop: AgentLoop, v: Validated, out_dir: Path, i: int) -> Episod
         if writer:
             writer.close()
     result.trace = str(path.relative_to(out_dir)) if writer else None
+    result.extra["failure"] = explainer.explain(result.success, result.reason)  # subgoal, code, evidence in words
     return result
 
 

@@ -66,7 +66,29 @@ class Cell:
             "time_s": {k: round(times[k], 3) for k in TIME_PARTS},
             "wall_s": round(sum(r["wall_s"] for r in rows), 3),
             "runs": len(self.runs),
+            "failures_by_subgoal": dict(sorted(Counter(_subgoal(r) for r in rows if not r["success"]).items())),
+            "failing": [_failing(r) for r in sorted(rows, key=lambda r: int(r["seed"])) if not r["success"]],
         }
+
+
+def _subgoal(row: dict[str, Any]) -> str:
+    failure = row.get("failure") or {}
+    return failure.get("subgoal") or "(none)"
+
+
+def _failing(row: dict[str, Any]) -> dict[str, Any]:
+    """One failing episode: seed, reason, the subgoal and code that explain it, its trace (absolute)."""
+    failure = row.get("failure") or {}
+    trace = row.get("trace")
+    return {
+        "seed": int(row["seed"]),
+        "episode": row.get("episode"),
+        "reason": row.get("reason", ""),
+        "subgoal": failure.get("subgoal"),
+        "code": failure.get("code") or next(iter(row.get("failures_by_code") or {}), None),
+        "words": failure.get("words", ""),
+        "trace": str(Path(row["run_dir"]) / trace) if trace and row.get("run_dir") else None,
+    }
 
 
 def _sum_counts(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
@@ -123,7 +145,7 @@ def _totals(stats: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"episodes": sum(s["episodes"] for s in stats), "successes": sum(s["successes"] for s in stats)}
     for key in ("recoveries", "blocked", "infra_failures", "verification_errors", "scheduler_stuck"):
         out[key] = sum(s[key] for s in stats)
-    for key in ("blocked_by_code", "failures_by_code", "infra_by_code"):
+    for key in ("blocked_by_code", "failures_by_code", "infra_by_code", "failures_by_subgoal"):
         c: Counter[str] = Counter()
         for s in stats:
             c.update(s[key])
@@ -160,7 +182,33 @@ def to_markdown(report: dict[str, Any]) -> str:
     for a in abl:
         times = report["totals"][a]["time_s"]
         lines.append(f"| {a} | " + " | ".join(f"{times[k]:.2f}" for k in TIME_PARTS) + " |")
+    lines += _failing_md(report)
     return "\n".join(lines) + "\n"
+
+
+def _failing_md(report: dict[str, Any]) -> list[str]:
+    """Per task, the failing seeds with reason, subgoal, failure and a link to the episode page."""
+    lines = ["", "## Failing episodes", ""]
+    pages = report.get("pages", {})
+    any_failing = False
+    for t in report["tasks"]:
+        rows = [(a, f) for a in report["ablations"] if a in report["cells"][t] for f in report["cells"][t][a]["failing"]]
+        if not rows:
+            continue
+        any_failing = True
+        lines += [f"### {t}", "", "| ablation | seed | reason | failing subgoal | failure | why | page |", "|---|---:|---|---|---|---|---|"]
+        for a, f in rows:
+            page = pages.get(f["trace"] or "")
+            link = f"[episode page](episodes/{page})" if page else "–"
+            lines.append(f"| {a} | {f['seed']} | {f['reason']} | {f['subgoal'] or '–'} | {f['code'] or '–'} | {_cell(f['words'])} | {link} |")
+        lines.append("")
+    if not any_failing:
+        lines.append("No episode failed.")
+    return lines
+
+
+def _cell(text: str) -> str:
+    return (text or "–").replace("|", "\\|").replace("\n", " ")
 
 
 def _pct(stats: dict[str, Any] | None) -> str:

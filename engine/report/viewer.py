@@ -7,6 +7,7 @@ archived or opened from a sweep dir without a server.
 from __future__ import annotations
 
 import base64
+import html
 import io
 import json
 from pathlib import Path
@@ -89,7 +90,14 @@ def page_data(trace: Trace) -> dict[str, Any]:
     last = rows[-1]["step"] if rows else 0
     verdicts = [{"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "verification" and isinstance(e.summary, dict)]
     recoveries = [{"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "recovery" and isinstance(e.summary, dict)]
+    from engine.report.explain import FailureExplainer, one_line
+
+    explainer = FailureExplainer()
+    for ev in [trace.header, *trace.events]:
+        explainer.on_event(ev)
+    failure = explainer.explain(bool(end and end.success), "did not finish" if end is None else end.reason)
     return {
+        "failure": one_line(failure) if failure else "",
         "task": trace.header.task,
         "seed": trace.header.seed,
         "instruction": trace.header.instruction,
@@ -110,7 +118,7 @@ def write_page(trace_path: str | Path, out: str | Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     payload = json.dumps(data).replace("</", "<\\/")
-    out.write_text(_TEMPLATE.replace("__TITLE__", f"{data['task']} seed {data['seed']}").replace("__DATA__", payload), encoding="utf-8")
+    out.write_text(_TEMPLATE.replace("__TITLE__", html.escape(f"{data['task']} seed {data['seed']}")).replace("__DATA__", payload), encoding="utf-8")
     return out
 
 
@@ -126,7 +134,7 @@ body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}h1{font-size:1.3
 table{border-collapse:collapse;font-size:12px}td,th{border-bottom:1px solid #eee;padding:2px 8px;text-align:left}
 tr.blocked td{background:#fff3e0}tr.failed td{background:#ffebee}
 </style></head><body>
-<h1 id="title"></h1><p id="instruction"></p><p id="outcome"></p>
+<h1 id="title"></h1><p id="instruction"></p><p id="outcome"></p><p id="why"></p>
 <h2>Phase timeline (loop steps)</h2><div id="timeline"></div>
 <h2>Camera frames</h2><div id="frames"></div>
 <h2>Verdicts and recoveries</h2><ul id="verdicts"></ul>
@@ -140,6 +148,7 @@ document.getElementById('instruction').textContent = d.instruction;
 const out = document.getElementById('outcome');
 out.textContent = `${d.success ? 'success' : 'failure'} (${d.reason})` + (d.env_steps !== null ? `, ${d.env_steps} env steps` : '');
 out.className = d.success ? 'ok' : 'bad';
+if (d.failure) document.getElementById('why').textContent = 'failed ' + d.failure;
 const total = Math.max(1, d.timeline.reduce((n, s) => n + s.end - s.start + 1, 0));
 for (const s of d.timeline) {
   const seg = el('div', {className: 'seg ' + s.phase, title: `${s.phase}: steps ${s.start}-${s.end}`}, s.phase);

@@ -23,31 +23,58 @@ def write_report(spec: ReportSpec, console: Console) -> dict[str, Any]:
     report = build_report(spec.dir)
     out = Path(spec.out or Path(spec.dir) / "report")
     out.mkdir(parents=True, exist_ok=True)
+    report["pages"] = write_pages(Path(spec.dir), out / "episodes", spec.pages, report)
+    pages = len(report["pages"])
     (out / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     (out / "report.md").write_text(to_markdown(report), encoding="utf-8")
     if spec.plots:
         from engine.report.plots import write_plots
 
         write_plots(report, out / "plots")
-    pages = _pages(Path(spec.dir), out / "episodes", spec.pages)
     console.print(table(report))
+    for line in failing_lines(report):
+        console.print(line, markup=False, highlight=False)
     console.print(f"wrote {out / 'report.md'}, {out / 'report.json'}" + (f", plots in {out / 'plots'}" if spec.plots else "") + (f", {pages} episode pages in {out / 'episodes'}" if pages else ""))
     return report
 
 
-def _pages(root: Path, out: Path, limit: int) -> int:
+def page_name(root: Path, trace: Path) -> str:
+    """The episode page's file name for a trace under ``root``."""
+    return "_".join(trace.relative_to(root).with_suffix("").parts).replace("=", "-").replace(",", "_") + ".html"
+
+
+def write_pages(root: Path, out: Path, limit: int, report: dict[str, Any]) -> dict[str, str]:
+    """Viewer pages for up to ``limit`` episodes, failing ones first, and ``index.html`` listing them by
+    task, seed, outcome and reason (failures first). Returns trace path → page name."""
     from engine.report.graph import find_traces
+    from engine.report.index import write_index
     from engine.report.viewer import write_page
 
-    traces = find_traces(root)[:limit] if limit else []
-    links = []
+    if not limit:
+        return {}
+    failing = [Path(f["trace"]) for t in report["tasks"] for c in report["cells"][t].values() for f in c["failing"] if f["trace"]]
+    traces = list(dict.fromkeys([p for p in failing if p.is_file()] + find_traces(root)))[:limit]
+    pages: dict[str, str] = {}
     for path in traces:
-        name = "_".join(path.relative_to(root).with_suffix("").parts).replace("=", "-").replace(",", "_") + ".html"
+        name = page_name(root, path)
         write_page(path, out / name)
-        links.append(f'<li><a href="{name}">{path.relative_to(root)}</a></li>')
-    if links:
-        (out / "index.html").write_text("<!doctype html><meta charset='utf-8'><title>episodes</title><ul>" + "".join(links) + "</ul>\n", encoding="utf-8")
-    return len(links)
+        pages[str(path)] = name
+    if pages:
+        write_index(root, out / "index.html", pages)
+    return pages
+
+
+def failing_lines(report: dict[str, Any], limit: int = 20) -> list[str]:
+    """Console lines naming the failing seeds: task, ablation, seed, subgoal, code, why."""
+    lines = []
+    for t in report["tasks"]:
+        for a, cell in report["cells"][t].items():
+            for f in cell["failing"]:
+                where = f"on '{f['subgoal']}'" if f.get("subgoal") else ""
+                lines.append(f"failed: {t} [{a}] seed {f['seed']} ({f['reason']}) {where}: {f['code'] or '?'} — {f['words']}")
+    if len(lines) > limit:
+        lines = [*lines[:limit], f"… and {len(lines) - limit} more failing episodes (report.md lists them all)"]
+    return lines
 
 
 def table(report: dict[str, Any]) -> Table:

@@ -181,8 +181,8 @@ def test_no_progress_is_reported_with_distance_and_trend_on_a_stuck_episode(worl
     assert len(evidence["trend"]) == 5 and evidence["distance"] > 0.05
     assert evidence["best"] <= evidence["distance"] and max(evidence["trend"]) - min(evidence["trend"]) < 0.005
     assert stuck[0].message == "verifier: 'approach red_box' no_progress"
-    assert result.stats["chunks"] == 5  # found after patience=4 chunks without getting closer, not after max_chunks=12
-    from policies.progress import in_words
+    assert result.stats["chunks"] == 6  # measured from chunk 2, found after patience=4 chunks without getting closer, not after max_chunks=12
+    from engine.report.explain import in_words
 
     assert in_words("no_progress", evidence).startswith("the hand stopped getting closer: ")
 
@@ -213,7 +213,7 @@ def test_replay_notices_a_changed_state(recorded, tmp_path):
     shutil.copytree(recorded, run)
     rows = run / "traces" / "episode_0000.states"
     data = np.fromfile(rows, dtype="<f8")
-    size = data.size // len((run / "traces" / "episode_0000.states.jsonl").read_text().splitlines())
+    size = data.size // len((run / "traces" / "episode_0000.states.index").read_text().splitlines())
     data[3 * size + 5] += 1e-12  # the qpos of state 3, off by one part in 10^12
     data.tofile(rows)
     code, _, err = esk_process("replay", str(run / "traces" / "episode_0000.jsonl"))
@@ -222,13 +222,13 @@ def test_replay_notices_a_changed_state(recorded, tmp_path):
 
 def test_fork_from_mid_episode_continues_from_the_exact_state_and_succeeds(recorded, tmp_path):
     trace = recorded / "traces" / "episode_0001.jsonl"
-    index = [json.loads(line) for line in (recorded / "traces" / "episode_0001.states.jsonl").read_text().splitlines()]
+    index = [json.loads(line) for line in (recorded / "traces" / "episode_0001.states.index").read_text().splitlines()]
     mid = index[len(index) // 2]["env_steps"]
     code, _, err = esk_process("run", f"fork={trace}@{mid}", "actor.horizon=8", "task=put_box_in_zone", f"hydra.run.dir={tmp_path}")
     assert code == 0, err
     row = json.loads((tmp_path / "summary.json").read_text())["episodes"][0]
     assert row["success"] and row["env_steps"] > mid
-    forked = [json.loads(line) for line in (tmp_path / "traces" / "episode_0000.states.jsonl").read_text().splitlines()]
+    forked = [json.loads(line) for line in (tmp_path / "traces" / "episode_0000.states.index").read_text().splitlines()]
     assert forked[0]["env_steps"] == mid
     start = np.fromfile(tmp_path / "traces" / "episode_0000.states", dtype="<f8")[: forked[0]["size"]]
     saved = np.fromfile(recorded / "traces" / "episode_0001.states", dtype="<f8")
