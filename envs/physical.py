@@ -30,8 +30,26 @@ TABLE_HALF = 1.0
 #: Inner width (m) of the open Jaco hand between the fingertips; a prop wider than this on its narrowest
 #: side cannot be pinched (dm_control's own large box, 18 cm, does not fit).
 HAND_OPEN_WIDTH = 0.108
-#: Sizes each shape takes (``duplo`` ignores its size).
-SIZE_LENGTH = {"box": 3, "cylinder": 2, "bin": 3}
+#: Sizes each shape takes (``duplo`` ignores its size), and what they mean.
+SIZE_DOCS = {
+    "box": (3, "half extents x, y, z"),
+    "cylinder": (2, "radius, half height"),
+    "bin": (3, "inner half extents x, y and wall height; an open box, fixed in place, a target for carry/lower"),
+    "duplo": (0, "ignored: a 2x4 Duplo brick"),
+}
+SIZE_LENGTH = {shape: n for shape, (n, _) in SIZE_DOCS.items() if n}
+#: What :func:`problems` and :func:`check_reset` check (the reference page lists these).
+CHECK_DOCS = (
+    "no number is NaN or infinite (every numeric field)",
+    "ranges are ordered `[lo, hi]` and start ranges stay on the table (|x|, |y| ≤ 1 m); region centres are on the table",
+    "`size` has the length its shape takes and every size, half extent and tolerance (`within`, `height`) is positive",
+    "every corner of every start range (at grasp and hover height) and every region centre (at carrying height) is within the arm's reach, "
+    "pointing down (a reach table from inverse kinematics on the task model, `python -m envs.gen_reach`)",
+    "every prop the plan grasps is narrower than the open hand (0.108 m) on one horizontal side",
+    "fault `params` match the schema of their fault kind",
+    "at reset: every sampled prop position is finite and on the table, and every grasped prop is reachable by inverse kinematics on the task's "
+    "own model; otherwise the episode ends as the infrastructure failure `task_invalid`",
+)
 #: How high (m) the pinch site hovers above a prop it approaches (grasping.HOVER) and carries above a target.
 HOVER = 0.05
 #: Verbs whose object the hand must pinch.
@@ -77,9 +95,7 @@ def _size(name: str, prop: Any) -> list[ConfigError]:
     want = SIZE_LENGTH.get(prop.shape)
     if want is None or len(prop.size) == want:
         return []
-    meaning = {"box": "half extents x, y, z", "cylinder": "radius, half height", "bin": "inner half extents x, y and wall height"}[
-        prop.shape
-    ]
+    meaning = SIZE_DOCS[prop.shape][1].split(";")[0]
     return [
         ConfigError(
             f"task.scene.props.{name}.size",

@@ -16,7 +16,16 @@ import numpy as np
 
 from engine.errors import ConfigError, did_you_mean
 
-_LEAVES = ("in_region", "on_top_of", "lifted", "near", "held", "visited")
+#: Every leaf predicate, its arguments and meaning (the reference page lists these).
+PREDICATE_DOCS = {
+    "in_region": "`in_region: [object, region]` — the object's centre is inside the region (a region, bin, remembered place or alias)",
+    "on_top_of": "`on_top_of: [top, bottom]` — top rests on bottom: centre over its footprint, within 12 mm of its top face",
+    "lifted": "`lifted: {object, height: 0.1}` — the object's bottom is `height` m above where it started",
+    "near": "`near: {object, to, within: 0.05}` — the object's centre is within `within` m of `to` (an object or a place)",
+    "held": "`held: object` — the hand holds the object",
+    "visited": "`visited: [object, region]` — the object has been in the region at some step of the episode",
+}
+_LEAVES = tuple(PREDICATE_DOCS)
 _COMBINATORS = ("all", "any", "not")
 #: How far (m) a top object's bottom may sit from the supporting object's top and still be "on" it.
 _ON_TOP_GAP = 0.012

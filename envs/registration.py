@@ -11,6 +11,12 @@ from envs.perturb import PARAMS as PERTURB_PARAMS
 from envs.task_spec import TaskSpec, validate_task
 
 
+def _task_reference() -> str:
+    from envs.reference import task_reference
+
+    return task_reference()
+
+
 class DmControlParams(BaseModel):
     """How the dm_control world is built."""
 
@@ -22,7 +28,7 @@ class DmControlParams(BaseModel):
     prop_features: bool = Field(True, description="include prop poses in the feature observations")
 
 
-@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), fault_params=PERTURB_PARAMS, default_world=True)
+@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), fault_params=PERTURB_PARAMS, task_reference=_task_reference, default_world=True)
 def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:
     """A dm_control manipulation task behind the EnvAdapter protocol."""
     from envs import make_env

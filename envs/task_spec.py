@@ -19,9 +19,23 @@ from envs import physical, predicates
 #: dm_control manipulation tasks this project wraps (feature observations; vision is a make_env option).
 BUILTINS = ("reach_site", "lift_brick", "place_brick", "place_cradle", "lift_large_box", "stack_2_bricks")
 
-#: Verbs the scripted expert and the oracle verifier understand.
-VERBS = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "press", "retreat", "reach",
-         "place", "stack", "return")
+#: Verbs the scripted expert and the oracle verifier understand, with what each subgoal asks.
+VERB_DOCS = {
+    "approach": "`approach X`: hover the open hand over X, aligned with its grasp axis",
+    "descend": "`descend X`: lower the open hand around X to the grasp pose",
+    "grasp": "`grasp X`: close the fingers on X until it is held",
+    "lift": "`lift X`: raise the held X by `expert.lift_height`",
+    "carry": "`carry X to T`: move the held X over T (a region, bin, place or object) at carrying height",
+    "lower": "`lower X to T`: lower the held X onto T until it rests just above its seat",
+    "release": "`release X`: open the hand until X rests on its own",
+    "press": "`press X`: push X down by `expert.press_depth` (Duplo studs click only under force)",
+    "retreat": "`retreat`: raise the open hand clear of everything",
+    "reach": "`reach T`: bring the pinch site within 2 cm of T",
+    "place": "`place X to T`: the whole pick-and-place (done when X rests at T)",
+    "stack": "`stack X to T`: like place, onto another object",
+    "return": "`return X`: put X back where it started (needs `memory.places.X_start`)",
+}
+VERBS = tuple(VERB_DOCS)
 
 Vec3 = tuple[float, float, float]
 Rgba = tuple[float, float, float, float]
@@ -36,10 +50,10 @@ class PropSpec(_Strict):
     """A prop: ``size`` is MuJoCo's (box: half extents; cylinder: radius, half height; bin: inner half
     extents x, y and wall height; duplo: ignored)."""
 
-    shape: Literal["box", "cylinder", "duplo", "bin"]
-    size: tuple[float, ...] = (0.02, 0.02, 0.02)
-    rgba: Rgba = (0.8, 0.2, 0.2, 1.0)
-    mass: float | None = Field(default=None, gt=0)
+    shape: Literal["box", "cylinder", "duplo", "bin"] = Field(description="what it is (see Prop shapes below)")
+    size: tuple[float, ...] = Field((0.02, 0.02, 0.02), description="MuJoCo sizes in metres, per shape (box: half extents; cylinder: radius, half height; bin: inner half extents and wall height)")
+    rgba: Rgba = Field((0.8, 0.2, 0.2, 1.0), description="colour, each 0..1")
+    mass: float | None = Field(default=None, gt=0, description="kg; default: MuJoCo's from density")
     wall: float = Field(default=0.01, gt=0, description="wall thickness of a bin")
 
     @field_validator("size")
@@ -53,25 +67,25 @@ class PropSpec(_Strict):
 class PlaceSpec(_Strict):
     """Where a prop starts: uniform ranges for x, y (metres, arena frame) and yaw (radians)."""
 
-    x: Range
-    y: Range
-    yaw: Range = (-math.pi, math.pi)
+    x: Range = Field(description="[lo, hi] metres, arena frame (the arm's base is at y = 0.4)")
+    y: Range = Field(description="[lo, hi] metres")
+    yaw: Range = Field((-math.pi, math.pi), description="[lo, hi] radians")
 
 
 class RegionSpec(_Strict):
     """A goal region: an axis-aligned box drawn as a translucent pad on the floor."""
 
-    center: Vec3
-    half: Vec3
-    rgba: Rgba = (0.1, 0.8, 0.1, 0.35)
+    center: Vec3 = Field(description="[x, y, z] metres, arena frame")
+    half: Vec3 = Field(description="half extents [x, y, z] metres; an object is in the region when its centre is inside")
+    rgba: Rgba = Field((0.1, 0.8, 0.1, 0.35), description="colour of the pad drawn on the floor")
 
 
 class SceneSpec(_Strict):
     """An authored scene: props, their random placement and goal regions."""
 
-    props: dict[str, PropSpec]
-    place: dict[str, PlaceSpec] = {}
-    regions: dict[str, RegionSpec] = {}
+    props: dict[str, PropSpec] = Field(description="the objects, by name (the names plans and predicates use)")
+    place: dict[str, PlaceSpec] = Field({}, description="where each prop starts: every prop needs one")
+    regions: dict[str, RegionSpec] = Field({}, description="goal regions, by name")
 
 
 class CueSpec(_Strict):
@@ -81,8 +95,8 @@ class CueSpec(_Strict):
     predicates, so ``carry box to cued_zone`` means whichever zone the cue showed.
     """
 
-    alias: str
-    choices: tuple[str, ...] = Field(min_length=2)
+    alias: str = Field(description="the name plans and predicates use for the cued region")
+    choices: tuple[str, ...] = Field(min_length=2, description="regions the cue picks from, one per episode")
     visible_steps: int = Field(default=8, ge=1)
     pos: Vec3 = (0.0, -0.25, 0.02)
     radius: float = Field(default=0.025, gt=0)
@@ -91,23 +105,23 @@ class CueSpec(_Strict):
 class PlaceMemorySpec(_Strict):
     """A remembered place: where ``object`` rested at the start of the episode (never drawn)."""
 
-    object: str
-    half: Vec3 = (0.025, 0.025, 0.03)
+    object: str = Field(description="the prop whose start pose is remembered")
+    half: Vec3 = Field((0.025, 0.025, 0.03), description="half extents of the remembered place (m)")
 
 
 class MemorySpec(_Strict):
     """What a memory task asks the agent to keep: a transient cue and/or start places."""
 
-    cue: CueSpec | None = None
-    places: dict[str, PlaceMemorySpec] = {}
+    cue: CueSpec | None = Field(None, description="a transient colour cue")
+    places: dict[str, PlaceMemorySpec] = Field({}, description="remembered start places, by name (`<object>_start` for `return`)")
 
 
 class ExpertSpec(_Strict):
     """Task-specific numbers for the scripted expert (heights in metres)."""
 
-    lift_height: float = Field(default=0.10, gt=0)
-    carry_clearance: float = Field(default=0.05, gt=0)
-    retreat_height: float = Field(default=0.15, gt=0)
+    lift_height: float = Field(default=0.10, gt=0, description="how high `lift` raises an object (m)")
+    carry_clearance: float = Field(default=0.05, gt=0, description="clearance over obstacles while carrying (m)")
+    retreat_height: float = Field(default=0.15, gt=0, description="how high `retreat` raises the hand above what is under it (m)")
     #: Turn a carried object to the yaw of the object it goes onto (bricks on bricks, boxes on boxes).
     align_yaw: bool = False
     #: How far (m) ``press`` must push an object below resting on what is under it (Duplo studs click only
@@ -118,15 +132,15 @@ class ExpertSpec(_Strict):
 class TaskSpec(_Strict):
     """One task: what to say, what to plan, and either a built-in dm_control task or an authored scene."""
 
-    name: str
-    instruction: str
-    plan: tuple[str, ...] = Field(min_length=1)
-    max_steps: int = Field(default=250, ge=1)
-    builtin: Literal[BUILTINS] | None = None  # type: ignore[valid-type]
-    scene: SceneSpec | None = None
-    success: dict[str, Any] | None = None
-    memory: MemorySpec | None = None
-    expert: ExpertSpec = ExpertSpec()
+    name: str = Field(description="the task's name (its file name in conf/task)")
+    instruction: str = Field(description="what the agent is told")
+    plan: tuple[str, ...] = Field(min_length=1, description="the plan template: subgoals `<verb> <object> [to <target>]` (see Plan verbs)")
+    max_steps: int = Field(default=250, ge=1, description="control steps (0.04 s each) before the episode times out")
+    builtin: Literal[BUILTINS] | None = Field(None, description="a dm_control task (see Built-in tasks); exclusive with scene")  # type: ignore[valid-type]
+    scene: SceneSpec | None = Field(None, description="an authored scene; exclusive with builtin")
+    success: dict[str, Any] | None = Field(None, description="the terminal success predicate of a scene (see Success predicates)")
+    memory: MemorySpec | None = Field(None, description="what the agent must remember")
+    expert: ExpertSpec = Field(ExpertSpec(), description="numbers for the scripted expert")
 
     @property
     def subgoals(self) -> tuple[Subgoal, ...]:

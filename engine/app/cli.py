@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> None:
     except EskError as e:
         die(EXIT_CONFIG, f"esk: config error: {e}")
     flags, overrides = split_args(rest)
-    positional = {"report": "report.dir", "replay": "+replay.trace"}.get(verb)
+    positional = {"report": "report.dir", "replay": "+replay.trace", "schema": "+schema.what"}.get(verb)
     if positional and overrides and "=" not in overrides[0]:
         overrides = [f"{positional}={overrides[0]}", *overrides[1:]]  # esk report DIR, esk replay TRACE
     quiet = _QUIET if verb in ("check", "graph", "report", "replay", "schema") else []

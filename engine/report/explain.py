@@ -29,6 +29,12 @@ def in_words(code: str, evidence: dict[str, Any]) -> str:
         return f"the hand stopped getting closer: {_metres(e['distance'])} from the target (best {_metres(e['best'])}), last distances {trend} m"
     if code == "no_progress" and "max_chunks" in e:
         return f"not done after {e['chunks']} chunks (the verifier allows {e['max_chunks']})"
+    if code == "object_dropped":
+        return f"the object left the hand (held: {e.get('held')}, hand {_metres(e.get('pinch_to_object'))} from it)"
+    if code == "grasp_failed":
+        return f"the fingers closed (closure {e.get('closure')}) without holding the object"
+    if code == "misplaced":
+        return "the object was let go away from its target"
     if code == "budget_exhausted":
         return f"the '{e.get('budget')}' budget ran out (route '{e.get('route')}')"
     if code == "time":
@@ -68,7 +74,11 @@ class FailureExplainer:
         else:
             code, source, evidence = ("verification_error" if reason == "finish" else reason), "env", {}
         evidence = {k: v for k, v in evidence.items() if k != "traceback"}
-        words = in_words(code, evidence) if code != "verification_error" else "the verifier said finish but the task's evaluator says the task is not done"
+        words = (
+            in_words(code, evidence)
+            if code != "verification_error"
+            else "the verifier said finish but the task's evaluator says the task is not done"
+        )
         return {"subgoal": self.subgoal, "code": code, "source": source, "reason": reason, "evidence": evidence, "words": words}
 
 

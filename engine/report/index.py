@@ -25,9 +25,15 @@ def _row(root: Path, trace_path: str, page: str) -> dict[str, object]:
     reason = end.reason if end is not None else "did not finish (crash or kill)"
     failure = explainer.explain(success, reason) or {}
     return {
-        "task": trace.header.task, "seed": trace.header.seed, "success": success, "reason": reason,
-        "subgoal": failure.get("subgoal") or "", "code": failure.get("code") or "", "words": failure.get("words") or "",
-        "page": page, "trace": str(Path(trace_path).relative_to(root)) if Path(trace_path).is_relative_to(root) else trace_path,
+        "task": trace.header.task,
+        "seed": trace.header.seed,
+        "success": success,
+        "reason": reason,
+        "subgoal": failure.get("subgoal") or "",
+        "code": failure.get("code") or "",
+        "words": failure.get("words") or "",
+        "page": page,
+        "trace": str(Path(trace_path).relative_to(root)) if Path(trace_path).is_relative_to(root) else trace_path,
     }
 
 

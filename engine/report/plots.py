@@ -17,7 +17,14 @@ from typing import Any
 from engine.report.report import TIME_PARTS
 
 #: One colour per time part, the same in every figure.
-TIME_COLOURS = {"env": "#4a78b5", "actor": "#c9842b", "verifier": "#3b7d4f", "scheduler": "#9a5ba8", "planner": "#7f7f7f", "engine": "#d65f5f"}
+TIME_COLOURS = {
+    "env": "#4a78b5",
+    "actor": "#c9842b",
+    "verifier": "#3b7d4f",
+    "scheduler": "#9a5ba8",
+    "planner": "#7f7f7f",
+    "engine": "#d65f5f",
+}
 
 
 def _pyplot() -> Any:
@@ -92,7 +99,9 @@ def _time(report: dict[str, Any], path: Path) -> Path:
     ax.set_title("Where the time goes", fontsize=10)
     ax.tick_params(axis="x", rotation=20)
     handles, labels = ax.get_legend_handles_labels()
-    ax.legend(handles[::-1], labels[::-1], fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)  # beside, top part on top
+    ax.legend(
+        handles[::-1], labels[::-1], fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False
+    )  # beside, top part on top
     return _save(fig, path)
 
 
