@@ -43,12 +43,16 @@ CHECK_DOCS = (
     "no number is NaN or infinite (every numeric field)",
     "ranges are ordered `[lo, hi]` and start ranges stay on the table (|x|, |y| ≤ 1 m); region centres are on the table",
     "`size` has the length its shape takes and every size, half extent and tolerance (`within`, `height`) is positive",
-    "every corner of every start range (at grasp and hover height) and every region centre (at carrying height) is within the arm's reach, "
-    "pointing down (a reach table from inverse kinematics on the task model, `python -m envs.gen_reach`)",
+    (
+        "every corner of every start range (at grasp and hover height) and every region centre (at carrying height) is within the arm's reach, "
+        "pointing down (a reach table from inverse kinematics on the task model, `python -m envs.gen_reach`)"
+    ),
     "every prop the plan grasps is narrower than the open hand (0.108 m) on one horizontal side",
     "fault `params` match the schema of their fault kind",
-    "at reset: every sampled prop position is finite and on the table, and every grasped prop is reachable by inverse kinematics on the task's "
-    "own model; otherwise the episode ends as the infrastructure failure `task_invalid`",
+    (
+        "at reset: every sampled prop position is finite and on the table, and every grasped prop is reachable by inverse kinematics on the task's "
+        "own model; otherwise the episode ends as the infrastructure failure `task_invalid`"
+    ),
 )
 #: How high (m) the pinch site hovers above a prop it approaches (grasping.HOVER) and carries above a target.
 HOVER = 0.05

@@ -12,14 +12,14 @@ import math
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 from engine.compile.compiled import CompiledLoop
 from engine.errors import EskError
+from engine.record.trace import read_trace
 from engine.runtime.events import DecisionBlocked, DecisionMade, PhaseChanged
 from engine.spec.loop import TERMINALS
-from engine.record.trace import read_trace
 
 
 @dataclass
@@ -150,7 +150,7 @@ def to_json(c: CompiledLoop, ov: Overlay | None = None) -> str:
 def render(dot: str, path: Path, fmt: str) -> None:
     """Render DOT to SVG or PNG with Graphviz (the pygraphviz wheel bundles it; a system ``dot`` also works)."""
     try:
-        import pygraphviz  # noqa: PLC0415 - optional and heavy-ish; only needed to render
+        import pygraphviz
     except ImportError:
         pygraphviz = None
     if pygraphviz is not None:

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked, DecisionMade, FailureRecorded, PhaseChanged, SkillRan
 from engine.record.trace import Trace, read_trace
+from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked, DecisionMade, FailureRecorded, PhaseChanged, SkillRan
 
 MAX_FRAMES = 80
 

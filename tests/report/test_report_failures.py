@@ -77,7 +77,8 @@ def _run(root: Path, task: str, outcomes: list[bool]) -> None:
 @pytest.fixture
 def report_dir(tmp_path: Path) -> Path:
     _run(tmp_path / "run", EVIL, [True, False, True])
-    write_report(ReportSpec(dir=str(tmp_path / "run")), Console(file=open("/dev/null", "w")))
+    with open("/dev/null", "w") as sink:
+        write_report(ReportSpec(dir=str(tmp_path / "run")), Console(file=sink))
     return tmp_path / "run" / "report"
 
 
