@@ -13,7 +13,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from engine.errors import ConfigError, did_you_mean, raise_all
-from engine.runtime.components import Subgoal
+from engine.types import Subgoal
 from envs import physical, predicates
 
 #: dm_control manipulation tasks this project wraps (feature observations; vision is a make_env option).
