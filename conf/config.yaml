@@ -30,6 +30,7 @@ graph:
   format: mermaid  # mermaid | dot | svg | png | json
   out: null
   overlay: null    # a run or sweep dir: label transitions with visit counts from its traces
+  plan: false      # draw the task's plan (subgoals, the phases each passes through) beside the machine
 
 report:
   dir: null        # `esk report DIR` sets it

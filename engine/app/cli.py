@@ -74,13 +74,14 @@ def graph_app(cfg: DictConfig) -> None:
     v, _ = resolve(cfg)
     spec = v.app.graph
     overlay = g.overlay_from_traces(g.find_traces(spec.overlay)) if spec.overlay else None
+    plan = g.task_plan(v.app.task) if spec.plan else None
     fmt = spec.format.value
     if fmt in ("svg", "png"):
         out = Path(spec.out or f"graph.{fmt}")
-        g.render(g.to_dot(v.compiled, overlay), out, fmt)
+        g.render(g.to_dot(v.compiled, overlay, plan), out, fmt)
         print(f"wrote {out}")
         return
-    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay)
+    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay, plan)
     if spec.out:
         Path(spec.out).write_text(text, encoding="utf-8")
         print(f"wrote {spec.out}")

@@ -70,6 +70,7 @@ class GraphSpec(Strict):
     format: GraphFormat = GraphFormat.mermaid
     out: str | None = Field(None, description="output file; default: print mermaid/dot/json, or graph.<format>")
     overlay: str | None = Field(None, description="a run or sweep dir whose traces give visit/block counts")
+    plan: bool = Field(False, description="draw the task's plan (its subgoals and the phases each passes through) beside the machine")
 
 
 class ReportSpec(Strict):

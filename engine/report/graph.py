@@ -18,7 +18,7 @@ from typing import Any
 from engine.compile.compiled import CompiledLoop
 from engine.errors import EskError
 from engine.record.trace import read_trace
-from engine.runtime.events import DecisionBlocked, DecisionMade, PhaseChanged
+from engine.runtime.events import ChunkExecuted, DecisionBlocked, DecisionMade, PhaseChanged
 from engine.spec.loop import TERMINALS
 
 
@@ -27,6 +27,7 @@ class Overlay:
     """Visit and block counts aggregated from traces."""
 
     transitions: Counter[tuple[str, str, str]] = field(default_factory=Counter)  # (source, trigger, dest)
+    subgoal_chunks: Counter[str] = field(default_factory=Counter)  # by subgoal text
     decisions: Counter[str] = field(default_factory=Counter)  # by phase
     blocked: Counter[str] = field(default_factory=Counter)  # by phase
     episodes: int = 0
@@ -49,6 +50,8 @@ def overlay_from_traces(paths: Iterable[Path]) -> Overlay:
                 ov.decisions[ev.phase] += 1
             elif isinstance(ev, DecisionBlocked):
                 ov.blocked[ev.phase] += 1
+            elif isinstance(ev, ChunkExecuted) and ev.subgoal:
+                ov.subgoal_chunks[ev.subgoal] += 1
     return ov
 
 
@@ -58,6 +61,36 @@ def find_traces(root: str | Path) -> list[Path]:
     if not root.exists():
         raise EskError(f"{root}: no such run or sweep dir")
     return sorted(root.rglob("episode_*.jsonl"))
+
+
+@dataclass(frozen=True)
+class TaskPlan:
+    """A task's plan template, drawn beside the phase machine (``esk graph graph.plan=true``)."""
+
+    task: str
+    subgoals: tuple[str, ...]
+
+
+def task_plan(task: dict[str, Any]) -> TaskPlan:
+    """The plan of a task config (its ``plan:`` list)."""
+    return TaskPlan(str(task.get("name", "task")), tuple(str(s) for s in task.get("plan") or ()))
+
+
+def plan_phases(c: CompiledLoop) -> list[str]:
+    """Phases a subgoal passes through: those with a skill reading the loop's subgoal artifact, in order."""
+    kind = c.roles.subgoal
+    if kind is None:
+        return []
+    return [p for p in c.order if p != c.roles.recovery_phase and any(kind in {k for k, _ in c.skills[s].reads} | set(c.skills[s].optional) for s in c.phases[p].skills)]
+
+
+def _through(c: CompiledLoop) -> str:
+    phases = " → ".join(plan_phases(c)) or "the loop"
+    return phases + (f" ({c.roles.recovery_phase} on failure)" if c.roles.recovery_phase else "")
+
+
+def _subgoal_label(i: int, text: str, ov: Overlay | None) -> str:
+    return f"{i + 1}. {text}" + (f" (×{ov.subgoal_chunks[text]} chunks)" if ov is not None else "")
 
 
 def _edge_label(trigger: str) -> str:
@@ -77,9 +110,17 @@ def _finish_note(c: CompiledLoop) -> str:
     return "FinishRun is accepted in every phase (G_finish)" if all(p.finish_allowed for p in c.phases.values()) else ""
 
 
-def to_mermaid(c: CompiledLoop, ov: Overlay | None = None) -> str:
-    """``stateDiagram-v2`` text."""
+def to_mermaid(c: CompiledLoop, ov: Overlay | None = None, plan: TaskPlan | None = None) -> str:
+    """``stateDiagram-v2`` text (with the task's plan as a composite state beside the machine)."""
     lines = ["stateDiagram-v2", f"    [*] --> {c.start}"]
+    if plan is not None and plan.subgoals:
+        lines.append(f'    state "plan of {_mermaid_text(plan.task)}" as task_plan {{')
+        for i, text in enumerate(plan.subgoals):
+            lines.append(f"        subgoal_{i}: {_mermaid_text(_subgoal_label(i, text, ov))}")
+            if i:
+                lines.append(f"        subgoal_{i - 1} --> subgoal_{i}")
+        lines.append("    }")
+        lines.append(f"    note right of task_plan: each subgoal passes {_through(c)}")
     for e in _drawn(c, ov):
         label = _edge_label(e.trigger)
         if ov is not None:
@@ -97,8 +138,30 @@ def to_mermaid(c: CompiledLoop, ov: Overlay | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def to_dot(c: CompiledLoop, ov: Overlay | None = None) -> str:
-    """Graphviz DOT text."""
+def _mermaid_text(text: str) -> str:
+    return text.replace(":", " ").replace("\n", " ").replace("{", "(").replace("}", ")")
+
+
+def _dot_text(text: str) -> str:
+    return text.replace("\\", "\\\\").replace('"', '\\"')
+
+
+def _dot_plan(c: CompiledLoop, ov: Overlay | None, plan: TaskPlan) -> list[str]:
+    through = plan_phases(c)
+    lines = ["  subgraph cluster_plan {", f'    label="plan of {_dot_text(plan.task)}: each subgoal passes {_through(c)}";',
+             '    style="rounded,dashed"; color="#888888"; fontsize=10;', '    node [shape=note, fillcolor="#fff8e1"];']
+    for i, text in enumerate(plan.subgoals):
+        lines.append(f'    "subgoal_{i}" [label="{_dot_text(_subgoal_label(i, text, ov))}"];')
+        if i:
+            lines.append(f'    "subgoal_{i - 1}" -> "subgoal_{i}" [style=solid, color="#888888"];')
+    lines.append("  }")
+    if through and plan.subgoals:
+        lines.append(f'  "subgoal_0" -> "{through[0]}" [style=dotted, color="#888888", label="runs through", fontsize=9];')
+    return lines
+
+
+def to_dot(c: CompiledLoop, ov: Overlay | None = None, plan: TaskPlan | None = None) -> str:
+    """Graphviz DOT text (with the task's plan as a cluster beside the machine)."""
     title = _finish_note(c) + (f"; overlay of {ov.episodes} episodes" if ov is not None else "")
     lines = ["digraph loop {", "  rankdir=LR;", f'  label="{title}"; labelloc=b; fontname="Helvetica"; fontsize=11;', '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb", fontname="Helvetica"];', '  edge [fontname="Helvetica", fontsize=10];']
     lines.append('  start [shape=point, width=0.15, fillcolor=black];')
@@ -124,6 +187,8 @@ def to_dot(c: CompiledLoop, ov: Overlay | None = None) -> str:
             if n == 0:
                 attrs.append('color="#bbbbbb", fontcolor="#999999"')
         lines.append(f'  "{e.source}" -> "{e.dest}" [{", ".join(attrs)}];')
+    if plan is not None and plan.subgoals:
+        lines += _dot_plan(c, ov, plan)
     lines.append("}")
     return "\n".join(lines) + "\n"
 
@@ -134,15 +199,18 @@ def _heat(rate: float) -> str:
     return f"#fb{g:02x}{g:02x}"
 
 
-def to_json(c: CompiledLoop, ov: Overlay | None = None) -> str:
-    """The sorted snapshot, plus the overlay counts when given."""
+def to_json(c: CompiledLoop, ov: Overlay | None = None, plan: TaskPlan | None = None) -> str:
+    """The sorted snapshot, plus the overlay counts and the task's plan when given."""
     snap = c.snapshot()
+    if plan is not None:
+        snap["plan"] = {"task": plan.task, "subgoals": list(plan.subgoals), "phases": plan_phases(c)}
     if ov is not None:
         snap["overlay"] = {
             "episodes": ov.episodes,
             "transitions": {f"{s}>{t}>{d}": n for (s, t, d), n in sorted(ov.transitions.items())},
             "decisions": dict(sorted(ov.decisions.items())),
             "blocked": dict(sorted(ov.blocked.items())),
+            "subgoal_chunks": dict(sorted(ov.subgoal_chunks.items())),
         }
     return json.dumps(snap, indent=2, sort_keys=True) + "\n"
 
