@@ -56,7 +56,7 @@ def check_app(cfg: DictConfig) -> None:
     v, _ = resolve(cfg)
     ms = (time.perf_counter() - t0) * 1000
     console = wide_console()
-    for table in contract_tables(v.compiled):
+    for table in contract_tables(v.compiled, console.width):
         console.print(table)
     c = v.compiled
     console.print(

@@ -35,6 +35,7 @@ MEANINGS = {
     ("LoopSpec", "routes"): "where verifier and recovery outcomes send the loop",
     ("LoopSpec", "finish"): "when FinishRun is allowed",
     ("LoopSpec", "context"): "how much history the compact context Ψ keeps",
+    ("LoopSpec", "roles"): "which declared names play the roles the generic runtime knows (plan, subgoal, failure, …)",
     ("ArtifactSpec", "depends_on"): "kinds this one is computed from: a new version of any makes it stale",
     ("ArtifactSpec", "doc"): "what it holds",
     ("SkillSpec", "phase"): "the phase (or phases) the skill may run in",

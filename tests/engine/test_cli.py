@@ -63,7 +63,7 @@ def test_following_the_hint_fixes_it(bad: str, hint: str, good: str) -> None:
 
 def test_unknown_verb() -> None:
     code, _, err = esk("chek")
-    assert code == 2 and err == "esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report\n"
+    assert code == 2 and err.startswith("esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report")  # then the installed packages' verbs
 
 
 def test_engine_imports_no_heavy_dependency() -> None:

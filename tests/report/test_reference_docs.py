@@ -44,3 +44,20 @@ def test_schema_on_the_terminal_and_a_wrong_format() -> None:
     assert code == 0 and out.startswith("# Loop format reference")
     code, _, err = esk("schema", "tsk")
     assert code == 2 and err == "esk: config error: schema.what: unknown format 'tsk'; did you mean 'task'? formats: task, loop\n"
+
+
+@pytest.mark.parametrize("width", [80, 200])
+def test_check_contract_table_shows_every_name_in_full(width: int) -> None:
+    from rich.console import Console
+
+    from engine.report.tables import contract_tables
+    from tests.conftest import validated
+
+    c = validated().compiled
+    console = Console(width=width, record=True, file=open("/dev/null", "w"))  # noqa: SIM115
+    for table in contract_tables(c, width):
+        console.print(table)
+    text = console.export_text()
+    assert "…" not in text and max(len(line) for line in text.splitlines()) <= width
+    for name in (*c.skills, *c.routes, *c.order):
+        assert name in text, name
