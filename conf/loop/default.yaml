@@ -93,6 +93,7 @@ skills:
       strategies:
         object_dropped: regrasp     # re-do approach..lift of the object, then the interrupted subgoal
         no_progress: retry
+        unreachable: abort          # the target is out of the arm's reach: no retry gets there
         budget_exhausted: retry
         chunk_rejected: retry
         actor_unavailable: retry
