@@ -181,7 +181,9 @@ def test_no_progress_is_reported_with_distance_and_trend_on_a_stuck_episode(worl
     assert len(evidence["trend"]) == 5 and evidence["distance"] > 0.05
     assert evidence["best"] <= evidence["distance"] and max(evidence["trend"]) - min(evidence["trend"]) < 0.005
     assert stuck[0].message == "verifier: 'approach red_box' no_progress"
-    assert result.stats["chunks"] == 6  # measured from chunk 2, found after patience=4 chunks without getting closer, not after max_chunks=12
+    assert (
+        result.stats["chunks"] == 6
+    )  # measured from chunk 2, found after patience=4 chunks without getting closer, not after max_chunks=12
     from engine.report.explain import in_words
 
     assert in_words("no_progress", evidence).startswith("the hand stopped getting closer: ")
@@ -239,3 +241,13 @@ def test_fork_from_mid_episode_continues_from_the_exact_state_and_succeeds(recor
 def test_fork_at_a_step_without_a_saved_state_is_exit_2(recorded, tmp_path):
     code, _, err = esk_process("run", f"fork={recorded / 'traces' / 'episode_0000.jsonl'}@7", f"hydra.run.dir={tmp_path}")
     assert code == 2 and "fork: the trace saved no state at env step 7; chunk boundaries saved: 0, 16, 32" in err
+
+
+def test_replay_takes_a_perturbation_from_the_recording(tmp_path):
+    code, _, err = esk_process(
+        "run", "task=put_box_in_zone", "faults=[{kind: drop_held, on_verb: carry, chunk_on_subgoal: 1}]", f"hydra.run.dir={tmp_path}"
+    )
+    assert code == 0, err
+    code, out, err = esk_process("replay", str(tmp_path / "traces" / "episode_0000.jsonl"))
+    assert code == 0, err
+    assert "physics bit-identical at every chunk boundary, 1 perturbation(s) taken from the recording; outcome success as recorded" in out
