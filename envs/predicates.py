@@ -55,9 +55,10 @@ class Predicate:
 def parse(node: Any, path: str, names: Mapping[str, str]) -> Predicate:
     """Parse a YAML predicate tree; unknown operators or names raise :class:`ConfigError` at ``path``."""
     if not isinstance(node, Mapping) or len(node) != 1:
-        raise ConfigError(path, "a predicate is a mapping with exactly one key", value=node,
-                          hint=f"operators: {', '.join(_LEAVES + _COMBINATORS)}")
-    (op, arg), = node.items()
+        raise ConfigError(
+            path, "a predicate is a mapping with exactly one key", value=node, hint=f"operators: {', '.join(_LEAVES + _COMBINATORS)}"
+        )
+    ((op, arg),) = node.items()
     op = str(op)
     if op in ("all", "any"):
         if not isinstance(arg, (list, tuple)) or not arg:
@@ -67,8 +68,7 @@ def parse(node: Any, path: str, names: Mapping[str, str]) -> Predicate:
         return Predicate(op, children=(parse(arg, f"{path}.not", names),))
     if op not in _LEAVES:
         close = did_you_mean(op, _LEAVES + _COMBINATORS)
-        raise ConfigError(path, f"unknown predicate '{op}'", value=op,
-                          hint=close or f"operators: {', '.join(_LEAVES + _COMBINATORS)}")
+        raise ConfigError(path, f"unknown predicate '{op}'", value=op, hint=close or f"operators: {', '.join(_LEAVES + _COMBINATORS)}")
     return _parse_leaf(op, arg, f"{path}.{op}", names)
 
 
@@ -90,8 +90,7 @@ def _parse_leaf(op: str, arg: Any, path: str, names: Mapping[str, str]) -> Predi
     if not isinstance(arg, (list, tuple)) or len(arg) != 2:
         raise ConfigError(path, "needs a list of two names", value=arg, hint=f"e.g. {op}: [box, zone]")
     _name(arg[0], objects, f"{path}[0]", "prop")
-    _name(arg[1], objects if op == "on_top_of" else places, f"{path}[1]",
-          "prop" if op == "on_top_of" else "region")
+    _name(arg[1], objects if op == "on_top_of" else places, f"{path}[1]", "prop" if op == "on_top_of" else "region")
     return Predicate(op, (arg[0], arg[1]))
 
 
@@ -99,7 +98,9 @@ def _mapping(arg: Any, path: str, keys: tuple[str, ...], defaults: dict[str, Any
     if not isinstance(arg, Mapping):
         required = [k for k in keys if k not in defaults]
         optional = ", ".join(f"{k} (default {v})" for k, v in defaults.items())
-        raise ConfigError(path, f"needs a mapping with keys {', '.join(required)}" + (f"; optional: {optional}" if optional else ""), value=arg)
+        raise ConfigError(
+            path, f"needs a mapping with keys {', '.join(required)}" + (f"; optional: {optional}" if optional else ""), value=arg
+        )
     for key in arg:
         if key not in keys:
             raise ConfigError(f"{path}.{key}", f"unknown key '{key}'", value=key, hint=did_you_mean(key, keys))

@@ -28,9 +28,24 @@ class DmControlParams(BaseModel):
     prop_features: bool = Field(True, description="include prop poses in the feature observations")
 
 
-@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), fault_params=PERTURB_PARAMS, task_reference=_task_reference, default_world=True)
+@ENVS.register(
+    "dm_control",
+    params=DmControlParams,
+    validate_task=validate_task,
+    perturbations=("drop_held", "push", "diverge"),
+    fault_params=PERTURB_PARAMS,
+    task_reference=_task_reference,
+    default_world=True,
+)
 def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:
     """A dm_control manipulation task behind the EnvAdapter protocol."""
     from envs import make_env
 
-    return make_env(task, vision=params.vision, image_size=params.image_size, render_quality=params.render_quality, cameras=tuple(params.cameras), prop_features=params.prop_features)
+    return make_env(
+        task,
+        vision=params.vision,
+        image_size=params.image_size,
+        render_quality=params.render_quality,
+        cameras=tuple(params.cameras),
+        prop_features=params.prop_features,
+    )

@@ -32,8 +32,7 @@ class Bin(composer.Entity):
         hx, hy, height = size[0], size[1], size[2]
         self._mjcf_root = mjcf.element.RootElement(model=name)
         body = self._mjcf_root.worldbody
-        body.add("geom", name="floor", type="box", size=[hx + wall, hy + wall, wall / 2], pos=[0, 0, wall / 2],
-                 rgba=rgba)
+        body.add("geom", name="floor", type="box", size=[hx + wall, hy + wall, wall / 2], pos=[0, 0, wall / 2], rgba=rgba)
         for sx, sy, half in ((1, 0, (wall / 2, hy + wall, height / 2)), (0, 1, (hx + wall, wall / 2, height / 2))):
             for sign in (-1, 1):
                 pos = [sign * sx * (hx + wall / 2), sign * sy * (hy + wall / 2), height / 2]
@@ -53,8 +52,7 @@ def _make_prop(name: str, spec: PropSpec, settings: Any) -> composer.Entity:
         return Bin(size=spec.size, wall=spec.wall, rgba=spec.rgba, name=name)
     size = list(spec.size[:2]) if spec.shape == "cylinder" else list(spec.size)
     extra = {"mass": spec.mass} if spec.mass is not None else {}
-    return props.Primitive(geom_type=spec.shape, size=size, rgba=list(spec.rgba), name=name,
-                           observable_options=options, **extra)
+    return props.Primitive(geom_type=spec.shape, size=size, rgba=list(spec.rgba), name=name, observable_options=options, **extra)
 
 
 class SceneTask(composer.Task):
@@ -70,8 +68,8 @@ class SceneTask(composer.Task):
         self.control_timestep = 0.04
         self._task_observables = cameras.add_camera_observables(self._arena, settings, cameras.FRONT_CLOSE)
         self._tcp_initializer = initializers.ToolCenterPointInitializer(
-            self._hand, self._arm, position=distributions.Uniform(*_TCP_BOX),
-            quaternion=workspaces.DOWN_QUATERNION)
+            self._hand, self._arm, position=distributions.Uniform(*_TCP_BOX), quaternion=workspaces.DOWN_QUATERNION
+        )
         self.props: dict[str, composer.Entity] = {}
         self.frames: dict[str, Any] = {}
         for name, prop_spec in spec.scene.props.items():
@@ -91,15 +89,21 @@ class SceneTask(composer.Task):
         for name, region in self._spec.scene.regions.items():
             pos = (region.center[0], region.center[1], _PAD_HALF_HEIGHT)
             self._arena.mjcf_model.worldbody.add(
-                "site", name=f"region_{name}", type="box", pos=pos, rgba=list(region.rgba),
-                size=(region.half[0], region.half[1], _PAD_HALF_HEIGHT))
+                "site",
+                name=f"region_{name}",
+                type="box",
+                pos=pos,
+                rgba=list(region.rgba),
+                size=(region.half[0], region.half[1], _PAD_HALF_HEIGHT),
+            )
 
     def _add_cue(self, settings: Any) -> Any:
         cue = self._spec.memory.cue if self._spec.memory else None
         if cue is None:
             return None
         site = self._arena.mjcf_model.worldbody.add(
-            "site", name="cue", type="sphere", size=[cue.radius], pos=list(cue.pos), rgba=[0, 0, 0, 0])
+            "site", name="cue", type="sphere", size=[cue.radius], pos=list(cue.pos), rgba=[0, 0, 0, 0]
+        )
         obs = observable.Generic(lambda physics: np.array(physics.bind(site).rgba[:3]))
         obs.configure(**settings.prop_pose._asdict())
         self._task_observables["cue/rgb"] = obs
@@ -139,8 +143,7 @@ class SceneTask(composer.Task):
         for name, prop_spec in self._spec.scene.props.items():
             if prop_spec.shape == "bin":
                 place = self._spec.scene.place[name]
-                physics.bind(self.frames[name]).pos = [random_state.uniform(*place.x),
-                                                       random_state.uniform(*place.y), 0.0]
+                physics.bind(self.frames[name]).pos = [random_state.uniform(*place.x), random_state.uniform(*place.y), 0.0]
         for placer in self._make_placers(physics, free):
             placer(physics, random_state)
         self._tcp_initializer(physics, random_state)
@@ -154,10 +157,17 @@ class SceneTask(composer.Task):
                 lift = _origin_lift(physics, self.props[name])
                 position = distributions.Uniform((place.x[0], place.y[0], lift), (place.x[1], place.y[1], lift))
                 quaternion = rotations.QuaternionFromAxisAngle(
-                    axis=(0.0, 0.0, 1.0), angle=distributions.Uniform(*place.yaw, single_sample=True))
-                self._placers.append(initializers.PropPlacer(
-                    props=[self.props[name]], position=position, quaternion=quaternion,
-                    settle_physics=i == len(free) - 1, max_attempts_per_prop=100))
+                    axis=(0.0, 0.0, 1.0), angle=distributions.Uniform(*place.yaw, single_sample=True)
+                )
+                self._placers.append(
+                    initializers.PropPlacer(
+                        props=[self.props[name]],
+                        position=position,
+                        quaternion=quaternion,
+                        settle_physics=i == len(free) - 1,
+                        max_attempts_per_prop=100,
+                    )
+                )
         return self._placers
 
     def _show_cue(self, physics: Any, random_state: Any) -> None:
@@ -187,9 +197,12 @@ class SceneTask(composer.Task):
             if prop_spec.shape == "bin":
                 base = np.array(physics.bind(self.frames[name]).xpos)
                 hx, hy, height = prop_spec.size[:3]
-                out[name] = Region(center=base + [0, 0, (height + prop_spec.wall) / 2],
-                                   half=np.array([hx, hy, (height - prop_spec.wall) / 2 + 0.02]), kind="container",
-                                   support=float(base[2] + prop_spec.wall))
+                out[name] = Region(
+                    center=base + [0, 0, (height + prop_spec.wall) / 2],
+                    half=np.array([hx, hy, (height - prop_spec.wall) / 2 + 0.02]),
+                    kind="container",
+                    support=float(base[2] + prop_spec.wall),
+                )
         return out
 
     def aliases(self) -> dict[str, str]:
@@ -214,10 +227,24 @@ def build_scene(spec: TaskSpec, settings: Any, success: Any) -> TaskBinding:
         square = prop_spec.shape == "box" and abs(prop_spec.size[0] - prop_spec.size[1]) < 1e-6
         period = 0.0 if prop_spec.shape == "cylinder" else np.pi / 2 if square else np.pi
         short = 1 if prop_spec.shape == "box" and prop_spec.size[1] < prop_spec.size[0] else 0
-        objects.append(ObjectRef(name=name, body=task.frames[name], fixed=prop_spec.shape == "bin",
-                                 geoms=tuple(task.props[name].mjcf_model.find_all("geom")),
-                                 grasp_period=period, short_axis=short))
+        objects.append(
+            ObjectRef(
+                name=name,
+                body=task.frames[name],
+                fixed=prop_spec.shape == "bin",
+                geoms=tuple(task.props[name].mjcf_model.find_all("geom")),
+                grasp_period=period,
+                short_axis=short,
+            )
+        )
     memory = spec.memory
     places = {n: (p.object, np.array(p.half)) for n, p in memory.places.items()} if memory else {}
-    return TaskBinding(task=task, objects=tuple(objects), success=lambda physics, world: success.evaluate(world),
-                       regions=task.regions, aliases=task.aliases, after_step=task.after_step, places=places)
+    return TaskBinding(
+        task=task,
+        objects=tuple(objects),
+        success=lambda physics, world: success.evaluate(world),
+        regions=task.regions,
+        aliases=task.aliases,
+        after_step=task.after_step,
+        places=places,
+    )

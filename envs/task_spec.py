@@ -51,7 +51,10 @@ class PropSpec(_Strict):
     extents x, y and wall height; duplo: ignored)."""
 
     shape: Literal["box", "cylinder", "duplo", "bin"] = Field(description="what it is (see Prop shapes below)")
-    size: tuple[float, ...] = Field((0.02, 0.02, 0.02), description="MuJoCo sizes in metres, per shape (box: half extents; cylinder: radius, half height; bin: inner half extents and wall height)")
+    size: tuple[float, ...] = Field(
+        (0.02, 0.02, 0.02),
+        description="MuJoCo sizes in metres, per shape (box: half extents; cylinder: radius, half height; bin: inner half extents and wall height)",
+    )
     rgba: Rgba = Field((0.8, 0.2, 0.2, 1.0), description="colour, each 0..1")
     mass: float | None = Field(default=None, gt=0, description="kg; default: MuJoCo's from density")
     wall: float = Field(default=0.01, gt=0, description="wall thickness of a bin")
@@ -236,19 +239,22 @@ def _schema_errors(error: ValidationError) -> list[ConfigError]:
 
 def _check_kind(spec: TaskSpec) -> list[ConfigError]:
     if (spec.builtin is None) == (spec.scene is None):
-        raise ConfigError("task", "set exactly one of 'builtin' and 'scene'",
-                          hint=f"built-in tasks: {', '.join(BUILTINS)}")
+        raise ConfigError("task", "set exactly one of 'builtin' and 'scene'", hint=f"built-in tasks: {', '.join(BUILTINS)}")
     if spec.scene is not None and spec.success is None:
-        raise ConfigError("task.success", "an authored scene needs a success predicate",
-                          hint="e.g. success: {in_region: [box, zone]}")
+        raise ConfigError("task.success", "an authored scene needs a success predicate", hint="e.g. success: {in_region: [box, zone]}")
     errors: list[ConfigError] = []
     if spec.scene is not None:
         for name in spec.scene.place:
             errors += _collect(_known, name, spec.scene.props, f"task.scene.place.{name}", "prop")
         for name in spec.scene.props:
             if name not in spec.scene.place:
-                errors.append(ConfigError(f"task.scene.place.{name}", f"prop '{name}' has no placement",
-                                          hint=f"add place: {{{name}: {{x: [lo, hi], y: [lo, hi]}}}}"))
+                errors.append(
+                    ConfigError(
+                        f"task.scene.place.{name}",
+                        f"prop '{name}' has no placement",
+                        hint=f"add place: {{{name}: {{x: [lo, hi], y: [lo, hi]}}}}",
+                    )
+                )
     return errors
 
 
@@ -263,14 +269,16 @@ def _check_subgoal(i: int, text: str, names: dict[str, str]) -> None:
     except ValueError as e:
         raise ConfigError(path, str(e), value=text) from e
     if subgoal.verb not in VERBS:
-        raise ConfigError(path, f"unknown verb '{subgoal.verb}'", value=text,
-                          hint=_hint(subgoal.verb, VERBS))
+        raise ConfigError(path, f"unknown verb '{subgoal.verb}'", value=text, hint=_hint(subgoal.verb, VERBS))
     for arg in subgoal.args:
         _known(arg, names, path, "name", value=text)
     if subgoal.verb == "return" and names.get(f"{subgoal.object}_start") != "place":
-        raise ConfigError(path, f"'return {subgoal.object}' needs a remembered place '{subgoal.object}_start'",
-                          value=text, hint=f"add memory: {{places: {{{subgoal.object}_start: "
-                                           f"{{object: {subgoal.object}}}}}}}")
+        raise ConfigError(
+            path,
+            f"'return {subgoal.object}' needs a remembered place '{subgoal.object}_start'",
+            value=text,
+            hint=f"add memory: {{places: {{{subgoal.object}_start: {{object: {subgoal.object}}}}}}}",
+        )
 
 
 def _check_memory(spec: TaskSpec, names: dict[str, str]) -> None:
@@ -287,8 +295,7 @@ def _check_memory(spec: TaskSpec, names: dict[str, str]) -> None:
 
 def _known(name: str, choices: Any, path: str, kind: str, value: Any = None) -> None:
     if name not in choices:
-        raise ConfigError(path, f"unknown {kind} '{name}'", value=name if value is None else value,
-                          hint=_hint(name, choices))
+        raise ConfigError(path, f"unknown {kind} '{name}'", value=name if value is None else value, hint=_hint(name, choices))
 
 
 def _hint(name: str, choices: Any) -> str:

@@ -60,7 +60,11 @@ class OracleVerifier:
         if stuck is not None:
             return Verdict(route="recover", failure=stuck, evidence=evidence)
         if request.chunks_on_subgoal >= self.max_chunks:
-            return Verdict(route="recover", failure=checks.NO_PROGRESS, evidence={**evidence, "chunks": request.chunks_on_subgoal, "max_chunks": self.max_chunks})
+            return Verdict(
+                route="recover",
+                failure=checks.NO_PROGRESS,
+                evidence={**evidence, "chunks": request.chunks_on_subgoal, "max_chunks": self.max_chunks},
+            )
         return Verdict(route="continue", evidence=evidence)
 
 
@@ -76,8 +80,7 @@ def _reach(env: Any) -> Any:
 
 def _evidence(world, subgoal) -> dict[str, Any]:
     """A few JSON-friendly numbers explaining the verdict."""
-    out: dict[str, Any] = {"held": world.held, "closure": round(world.closure, 3),
-                           "pinch": [round(float(v), 4) for v in world.pinch_pos]}
+    out: dict[str, Any] = {"held": world.held, "closure": round(world.closure, 3), "pinch": [round(float(v), 4) for v in world.pinch_pos]}
     obj = subgoal.object
     if obj in world.objects:
         body = world.objects[obj]

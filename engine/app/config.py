@@ -14,9 +14,9 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 
+from engine.app.fault_params import fault_param_errors
 from engine.compile.compiled import CompiledLoop
 from engine.compile.compiler import compile_loop
-from engine.app.fault_params import fault_param_errors
 from engine.errors import ConfigError, did_you_mean, raise_all
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
 from engine.runtime.faults import FaultSpec

@@ -81,7 +81,12 @@ def plan_phases(c: CompiledLoop) -> list[str]:
     kind = c.roles.subgoal
     if kind is None:
         return []
-    return [p for p in c.order if p != c.roles.recovery_phase and any(kind in {k for k, _ in c.skills[s].reads} | set(c.skills[s].optional) for s in c.phases[p].skills)]
+    return [
+        p
+        for p in c.order
+        if p != c.roles.recovery_phase
+        and any(kind in {k for k, _ in c.skills[s].reads} | set(c.skills[s].optional) for s in c.phases[p].skills)
+    ]
 
 
 def _through(c: CompiledLoop) -> str:
@@ -148,8 +153,12 @@ def _dot_text(text: str) -> str:
 
 def _dot_plan(c: CompiledLoop, ov: Overlay | None, plan: TaskPlan) -> list[str]:
     through = plan_phases(c)
-    lines = ["  subgraph cluster_plan {", f'    label="plan of {_dot_text(plan.task)}: each subgoal passes {_through(c)}";',
-             '    style="rounded,dashed"; color="#888888"; fontsize=10;', '    node [shape=note, fillcolor="#fff8e1"];']
+    lines = [
+        "  subgraph cluster_plan {",
+        f'    label="plan of {_dot_text(plan.task)}: each subgoal passes {_through(c)}";',
+        '    style="rounded,dashed"; color="#888888"; fontsize=10;',
+        '    node [shape=note, fillcolor="#fff8e1"];',
+    ]
     for i, text in enumerate(plan.subgoals):
         lines.append(f'    "subgoal_{i}" [label="{_dot_text(_subgoal_label(i, text, ov))}"];')
         if i:
@@ -163,12 +172,20 @@ def _dot_plan(c: CompiledLoop, ov: Overlay | None, plan: TaskPlan) -> list[str]:
 def to_dot(c: CompiledLoop, ov: Overlay | None = None, plan: TaskPlan | None = None) -> str:
     """Graphviz DOT text (with the task's plan as a cluster beside the machine)."""
     title = _finish_note(c) + (f"; overlay of {ov.episodes} episodes" if ov is not None else "")
-    lines = ["digraph loop {", "  rankdir=LR;", f'  label="{title}"; labelloc=b; fontname="Helvetica"; fontsize=11;', '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb", fontname="Helvetica"];', '  edge [fontname="Helvetica", fontsize=10];']
-    lines.append('  start [shape=point, width=0.15, fillcolor=black];')
+    lines = [
+        "digraph loop {",
+        "  rankdir=LR;",
+        f'  label="{title}"; labelloc=b; fontname="Helvetica"; fontsize=11;',
+        '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb", fontname="Helvetica"];',
+        '  edge [fontname="Helvetica", fontsize=10];',
+    ]
+    lines.append("  start [shape=point, width=0.15, fillcolor=black];")
     lines.append(f'  start -> "{c.start}";')
     for s in c.states:
         if s in TERMINALS:
-            lines.append(f'  "{s}" [shape=doublecircle, label="{s}", fontsize=10, fillcolor="{"#dff5e1" if s == "FINISH" else "#fbe3e3"}"];')
+            lines.append(
+                f'  "{s}" [shape=doublecircle, label="{s}", fontsize=10, fillcolor="{"#dff5e1" if s == "FINISH" else "#fbe3e3"}"];'
+            )
             continue
         skills = ", ".join(c.phases[s].skills)
         extra = ""

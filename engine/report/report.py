@@ -170,7 +170,9 @@ def to_markdown(report: dict[str, Any]) -> str:
         lines.append(f"| {t} | " + " | ".join(_pct(cells.get(a)) for a in abl) + " |")
     lines.append("| **macro avg.** | " + " | ".join(f"**{100 * report['macro'][a]:.1f}**" for a in abl) + " |")
     lines += ["", "## Diagnostics (all tasks)", ""]
-    lines.append("| ablation | episodes | subgoal progress | recoveries | blocked | verification errors | scheduler stuck | infra failures | failures by code | blocked by code |")
+    lines.append(
+        "| ablation | episodes | subgoal progress | recoveries | blocked | verification errors | scheduler stuck | infra failures | failures by code | blocked by code |"
+    )
     lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---|---|")
     for a in abl:
         tot = report["totals"][a]
@@ -178,7 +180,13 @@ def to_markdown(report: dict[str, Any]) -> str:
             f"| {a} | {tot['episodes']} | {100 * tot['subgoal_progress']:.1f}% | {tot['recoveries']} | {tot['blocked']} | {tot['verification_errors']} | {tot['scheduler_stuck']} | "
             f"{tot['infra_failures']} | {_codes(tot['failures_by_code'])} | {_codes(tot['blocked_by_code'])} |"
         )
-    lines += ["", "## Time (s, summed over episodes)", "", "| ablation | " + " | ".join(TIME_PARTS) + " |", "|---|" + "---:|" * len(TIME_PARTS)]
+    lines += [
+        "",
+        "## Time (s, summed over episodes)",
+        "",
+        "| ablation | " + " | ".join(TIME_PARTS) + " |",
+        "|---|" + "---:|" * len(TIME_PARTS),
+    ]
     for a in abl:
         times = report["totals"][a]["time_s"]
         lines.append(f"| {a} | " + " | ".join(f"{times[k]:.2f}" for k in TIME_PARTS) + " |")
@@ -200,7 +208,9 @@ def _failing_md(report: dict[str, Any]) -> list[str]:
         for a, f in rows:
             page = pages.get(f["trace"] or "")
             link = f"[episode page](episodes/{page})" if page else "–"
-            lines.append(f"| {a} | {f['seed']} | {f['reason']} | {f['subgoal'] or '–'} | {f['code'] or '–'} | {_cell(f['words'])} | {link} |")
+            lines.append(
+                f"| {a} | {f['seed']} | {f['reason']} | {f['subgoal'] or '–'} | {f['code'] or '–'} | {_cell(f['words'])} | {link} |"
+            )
         lines.append("")
     if not any_failing:
         lines.append("No episode failed.")

@@ -41,8 +41,14 @@ def _skills_narrow(c: CompiledLoop) -> Table:
         table.add_row(f"[bold]{phase}[/]", f"exit: {exit_}; next: {ph.next or 'routes only'}", end_section=True)
         for name in ph.skills:
             s = c.skills[name]
-            fields = {"reads": _reads(s), "writes": ", ".join(sorted(s.writes)), "requires": ", ".join(ch.label for ch in s.requires),
-                      "routes": ", ".join(sorted(s.routes)), "failures": _failures(s), "H max": str(s.max_horizon or "")}
+            fields = {
+                "reads": _reads(s),
+                "writes": ", ".join(sorted(s.writes)),
+                "requires": ", ".join(ch.label for ch in s.requires),
+                "routes": ", ".join(sorted(s.routes)),
+                "failures": _failures(s),
+                "H max": str(s.max_horizon or ""),
+            }
             table.add_row(f"  [bold]{name}[/]", f"fn {s.spec.fn}")
             for i, (key, value) in enumerate((k, v) for k, v in fields.items() if v):
                 table.add_row(f"    {key}", value, end_section=False)
@@ -60,8 +66,15 @@ def _skills_wide(c: CompiledLoop) -> Table:
             s = c.skills[name]
             failures = _failures(s)
             skills.add_row(
-                phase if i == 0 else "", name, s.spec.fn, _reads(s), ", ".join(sorted(s.writes)), ", ".join(ch.label for ch in s.requires),
-                ", ".join(sorted(s.routes)), failures, str(s.max_horizon or ""),
+                phase if i == 0 else "",
+                name,
+                s.spec.fn,
+                _reads(s),
+                ", ".join(sorted(s.writes)),
+                ", ".join(ch.label for ch in s.requires),
+                ", ".join(sorted(s.routes)),
+                failures,
+                str(s.max_horizon or ""),
             )
         exit_ = ", ".join(ch.label for ch in ph.exit) or "-"
         skills.add_row("", f"[dim]exit: {exit_}; next: {ph.next or 'routes only'}[/]", "", "", "", "", "", "", "", end_section=True)

@@ -62,7 +62,13 @@ def _rows(trace: Trace) -> list[dict[str, Any]]:
     for ev in trace.events:
         if isinstance(ev, DecisionMade):
             d = ev.decision
-            rows[ev.step] = {"step": ev.step, "phase": ev.phase, "decision": f"run {d['skill']}" if d.get("kind") == "run_skill" else d.get("kind"), "outcome": "ok", "notes": []}
+            rows[ev.step] = {
+                "step": ev.step,
+                "phase": ev.phase,
+                "decision": f"run {d['skill']}" if d.get("kind") == "run_skill" else d.get("kind"),
+                "outcome": "ok",
+                "notes": [],
+            }
         row = rows.get(ev.step)
         if row is None:
             continue
@@ -77,7 +83,9 @@ def _rows(trace: Trace) -> list[dict[str, Any]]:
             row["notes"].append(f"chunk H={ev.horizon} → env step {ev.env_steps}")
         elif isinstance(ev, ArtifactWritten) and ev.kind in ("verification", "recovery") and isinstance(ev.summary, dict):
             s = ev.summary
-            row["notes"].append(f"verdict {s.get('route')}" if ev.kind == "verification" else f"recovery {s.get('strategy')} ({s.get('code')})")
+            row["notes"].append(
+                f"verdict {s.get('route')}" if ev.kind == "verification" else f"recovery {s.get('strategy')} ({s.get('code')})"
+            )
         elif isinstance(ev, PhaseChanged):
             row["notes"].append(f"→ {ev.dest}" + (f" via {ev.route}" if ev.route else ""))
     return [dict(r, notes="; ".join(r["notes"])) for r in rows.values()]
@@ -88,8 +96,12 @@ def page_data(trace: Trace) -> dict[str, Any]:
     end = trace.end
     rows = _rows(trace)
     last = rows[-1]["step"] if rows else 0
-    verdicts = [{"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "verification" and isinstance(e.summary, dict)]
-    recoveries = [{"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "recovery" and isinstance(e.summary, dict)]
+    verdicts = [
+        {"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "verification" and isinstance(e.summary, dict)
+    ]
+    recoveries = [
+        {"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "recovery" and isinstance(e.summary, dict)
+    ]
     from engine.report.explain import FailureExplainer, one_line
 
     explainer = FailureExplainer()
@@ -118,7 +130,9 @@ def write_page(trace_path: str | Path, out: str | Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     payload = json.dumps(data).replace("</", "<\\/")
-    out.write_text(_TEMPLATE.replace("__TITLE__", html.escape(f"{data['task']} seed {data['seed']}")).replace("__DATA__", payload), encoding="utf-8")
+    out.write_text(
+        _TEMPLATE.replace("__TITLE__", html.escape(f"{data['task']} seed {data['seed']}")).replace("__DATA__", payload), encoding="utf-8"
+    )
     return out
 
 

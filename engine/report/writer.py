@@ -19,7 +19,12 @@ def write_report(spec: ReportSpec, console: Console) -> dict[str, Any]:
     if spec.dir is None:
         raise ConfigError("report.dir", "no run or sweep directory given", hint="usage: esk report DIR")
     if not Path(spec.dir).is_dir():
-        raise ConfigError("report.dir", f"'{spec.dir}' is not a directory", value=spec.dir, hint="give the run or sweep dir of `esk run` (it holds summary.json files)")
+        raise ConfigError(
+            "report.dir",
+            f"'{spec.dir}' is not a directory",
+            value=spec.dir,
+            hint="give the run or sweep dir of `esk run` (it holds summary.json files)",
+        )
     report = build_report(spec.dir)
     out = Path(spec.out or Path(spec.dir) / "report")
     out.mkdir(parents=True, exist_ok=True)
@@ -34,7 +39,11 @@ def write_report(spec: ReportSpec, console: Console) -> dict[str, Any]:
     console.print(table(report))
     for line in failing_lines(report):
         console.print(line, markup=False, highlight=False)
-    console.print(f"wrote {out / 'report.md'}, {out / 'report.json'}" + (f", plots in {out / 'plots'}" if spec.plots else "") + (f", {pages} episode pages in {out / 'episodes'}" if pages else ""))
+    console.print(
+        f"wrote {out / 'report.md'}, {out / 'report.json'}"
+        + (f", plots in {out / 'plots'}" if spec.plots else "")
+        + (f", {pages} episode pages in {out / 'episodes'}" if pages else "")
+    )
     return report
 
 
@@ -85,6 +94,8 @@ def table(report: dict[str, Any]) -> Table:
         t.add_column(a, justify="right")
     for task in report["tasks"]:
         cells = report["cells"][task]
-        t.add_row(task, *(f"{100 * cells[a]['success_rate']:.0f} ({cells[a]['episodes']})" if a in cells else "–" for a in report["ablations"]))
+        t.add_row(
+            task, *(f"{100 * cells[a]['success_rate']:.0f} ({cells[a]['episodes']})" if a in cells else "–" for a in report["ablations"])
+        )
     t.add_row("[bold]macro avg.[/]", *(f"[bold]{100 * report['macro'][a]:.1f}[/]" for a in report["ablations"]), end_section=True)
     return t
