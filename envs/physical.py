@@ -95,6 +95,20 @@ def problems(spec: Any) -> list[ConfigError]:
     return out
 
 
+#: Narrowest horizontal width (m) of the props of built-in tasks that the open hand cannot span
+#: (dm_control's ``lift._BOX_SIZE`` is a half extent of 0.09 m).
+BUILTIN_WIDE_PROPS = {"lift_large_box": ("box", 0.18)}
+
+
+def notes(spec: Any) -> list[str]:
+    """Things ``esk check`` flags without refusing the task: a built-in task whose prop the hand cannot span."""
+    wide = BUILTIN_WIDE_PROPS.get(spec.builtin or "")
+    if wide is None:
+        return []
+    name, width = wide
+    return [f"task.builtin: '{name}' of {spec.builtin} is {width:.2f} m across; the open hand spans {HAND_OPEN_WIDTH} m, so a pinch grasp cannot succeed"]
+
+
 def _size(name: str, prop: Any) -> list[ConfigError]:
     want = SIZE_LENGTH.get(prop.shape)
     if want is None or len(prop.size) == want:

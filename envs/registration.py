@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from engine.registry import ENVS
 from envs.perturb import PARAMS as PERTURB_PARAMS
+from envs.physical import notes as physical_notes
 from envs.task_spec import TaskSpec, validate_task
 
 
@@ -35,6 +36,7 @@ class DmControlParams(BaseModel):
     perturbations=("drop_held", "push", "diverge"),
     fault_params=PERTURB_PARAMS,
     task_reference=_task_reference,
+    task_notes=physical_notes,
     default_world=True,
 )
 def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:

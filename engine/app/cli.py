@@ -22,6 +22,7 @@ from engine.app.config import Validated, validate_config
 from engine.app.hydra_errors import EXIT_CONFIG, die, install
 from engine.errors import EskError, did_you_mean
 from engine.plugins import load_all
+from engine.registry import ENVS
 
 CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}
 #: check and graph write nothing into a run dir
@@ -58,6 +59,9 @@ def check_app(cfg: DictConfig) -> None:
     console = wide_console()
     for table in contract_tables(v.compiled, console.width):
         console.print(table)
+    notes = ENVS.entry(v.app.env.name).meta.get("task_notes")  # what the env flags about the task without refusing it
+    for line in notes(v.task) if notes else ():
+        console.print(f"[yellow]note[/]: {line}", soft_wrap=True)
     c = v.compiled
     console.print(
         f"[green]ok[/]: loop '{c.spec.name}' — {len(c.order)} phases, {len(c.skills)} skills, {len(c.routes)} routes, "

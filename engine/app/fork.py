@@ -52,13 +52,13 @@ class ForkedEnv:
             raise ConfigError(
                 "fork", f"the trace saved no state at env step {self.env_step}", value=fork, hint=f"chunk boundaries saved: {steps}"
             )
-        self.state = by_step[self.env_step]
+        self.saved = by_step[self.env_step]
 
     def reset(self, seed: int) -> None:
         """Reset with the trace's seed and restore the saved state (``seed`` is ignored)."""
         del seed
         self.inner.reset(self.seed)
-        self.inner.restore(self.state)
+        self.inner.restore(self.saved)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)

@@ -19,7 +19,7 @@ import yaml
 from omegaconf import DictConfig
 
 from engine.app.cli import CONFIG
-from engine.errors import ConfigError, EskError
+from engine.errors import ConfigError
 
 PHYSICAL = ("drop_held", "push", "diverge")
 
@@ -36,8 +36,11 @@ def _chunks(trace: Any) -> list[tuple[np.ndarray, int, bool]]:
             perturbed = True
         elif isinstance(ev, ChunkExecuted):
             if pending is None:
-                raise EskError(
-                    f"{trace.path}: a chunk ran at step {ev.step} but its actions are not in the trace; record with run.trace.values=true"
+                raise ConfigError(
+                    "replay.trace",
+                    f"a chunk ran at step {ev.step} but its actions are not in the trace",
+                    value=str(trace.path),
+                    hint="record with run.trace.values=true",
                 )
             out.append((np.asarray(pending)[: ev.executed], ev.env_steps, perturbed))
             pending, perturbed = None, False

@@ -236,6 +236,8 @@ def test_fork_from_mid_episode_continues_from_the_exact_state_and_succeeds(recor
     saved = np.fromfile(recorded / "traces" / "episode_0001.states", dtype="<f8")
     row_i = index[len(index) // 2]["row"]
     assert np.array_equal(start, saved[row_i * forked[0]["size"] : (row_i + 1) * forked[0]["size"]])
+    code, out, err = esk_process("replay", str(tmp_path / "traces" / "episode_0000.jsonl"))  # the fork itself replays exactly
+    assert code == 0 and "physics bit-identical at every chunk boundary" in out, err
 
 
 def test_fork_at_a_step_without_a_saved_state_is_exit_2(recorded, tmp_path):
@@ -251,3 +253,10 @@ def test_replay_takes_a_perturbation_from_the_recording(tmp_path):
     code, out, err = esk_process("replay", str(tmp_path / "traces" / "episode_0000.jsonl"))
     assert code == 0, err
     assert "physics bit-identical at every chunk boundary, 1 perturbation(s) taken from the recording; outcome success as recorded" in out
+
+
+def test_a_builtin_prop_too_wide_for_the_hand_is_flagged_at_check():
+    code, out, _ = esk("check", "task=lift_large_box")
+    assert code == 0
+    assert "note: task.builtin: 'box' of lift_large_box is 0.18 m across; the open hand spans 0.108 m, so a pinch grasp cannot succeed" in out
+    assert "note:" not in esk("check", "task=lift_brick")[1]
