@@ -100,6 +100,7 @@ class AppConfig(Strict):
     experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
     report: ReportSpec = ReportSpec()
     fork: str | None = Field(None, description="TRACE@STEP: start every episode from the state that trace saved at env step STEP")
+    serve: dict[str, Any] = Field({}, description="settings of `esk serve` (validated by the package that serves)")
 
 
 @dataclass(frozen=True)
