@@ -25,52 +25,6 @@ from engine.errors import ConfigError, did_you_mean
 
 FORMATS = ("task", "loop")
 
-#: Meanings of loop-spec fields that carry no ``description`` in their model (engine/spec/loop.py).
-MEANINGS = {
-    ("LoopSpec", "name"): "the loop's name (shown by esk check, recorded in traces)",
-    ("LoopSpec", "start"): "the first phase (default: the first one listed)",
-    ("LoopSpec", "artifacts"): "artifact kinds, by name, with the kinds each is computed from",
-    ("LoopSpec", "skills"): "skill contracts, by name",
-    ("LoopSpec", "phases"): "phases in order, each with its skills and exit evidence",
-    ("LoopSpec", "routes"): "where verifier and recovery outcomes send the loop",
-    ("LoopSpec", "finish"): "when FinishRun is allowed",
-    ("LoopSpec", "context"): "how much history the compact context Ψ keeps",
-    ("LoopSpec", "roles"): "which declared names play the roles the generic runtime knows (plan, subgoal, failure, …)",
-    ("ArtifactSpec", "depends_on"): "kinds this one is computed from: a new version of any makes it stale",
-    ("ArtifactSpec", "doc"): "what it holds",
-    ("SkillSpec", "phase"): "the phase (or phases) the skill may run in",
-    ("SkillSpec", "writes"): "artifact kinds it writes (an undeclared write is a contract violation)",
-    ("SkillSpec", "requires"): "prerequisites: a fresh artifact kind, or {predicate: {args}}",
-    ("SkillSpec", "payload"): "the schema of the payload a scheduler passes",
-    ("SkillSpec", "failures"): "failure code → route (and whether it is an infrastructure failure)",
-    ("SkillSpec", "chunk"): "for a physical skill: the largest chunk R_act lets through",
-    ("SkillSpec", "doc"): "what the skill does",
-    ("PayloadField", "type"): "value type",
-    ("PayloadField", "default"): "used when the scheduler passes none",
-    ("PayloadField", "required"): "the scheduler must pass it",
-    ("PayloadField", "min"): "smallest allowed number",
-    ("PayloadField", "max"): "largest allowed number",
-    ("PayloadField", "choices"): "allowed values",
-    ("FailureSpec", "route"): "the route taken after this failure (none: the loop goes on)",
-    ("FailureSpec", "infra"): "an infrastructure failure (recorded apart from agent failures)",
-    ("ChunkSpec", "max_horizon"): "H_max: the longest chunk allowed",
-    ("ChunkSpec", "artifact"): "the kind the chunk is stored as",
-    ("ReadSpec", "fresh"): "false: the artifact may be stale",
-    ("PhaseSpec", "skills"): "skills admissible in this phase",
-    ("PhaseSpec", "exit"): "exit evidence R_z: what must hold to advance",
-    ("RouteSpec", "to"): "the phase the route goes to",
-    ("RouteSpec", "effect"): "a registered route effect applied on the way",
-    ("RouteSpec", "budget"): "the budget each use spends",
-    ("FinishSpec", "from"): "phases FinishRun may be proposed in",
-    ("FinishSpec", "requires"): "what must hold to finish",
-    ("ContextSpec", "history"): "events kept in Ψ's history",
-    ("ContextSpec", "errors"): "recent errors kept in Ψ",
-}
-for _model, _key in list(MEANINGS):
-    if _model in ("FailureSpec", "PhaseSpec", "RouteSpec", "PayloadField") and (_model, "doc") not in MEANINGS:
-        MEANINGS[(_model, "doc")] = "a note for readers"
-
-
 def _cell(text: str) -> str:
     """Text safe inside a markdown table cell."""
     return text.replace("|", "\\|")
@@ -132,7 +86,7 @@ def model_reference(model: type[BaseModel], path: str, seen: set[type] | None = 
     nested: list[tuple[type[BaseModel], str]] = []
     for name, field in model.model_fields.items():
         key = field.alias or name
-        meaning = " ".join((field.description or MEANINGS.get((model.__name__, key), "")).split())
+        meaning = " ".join((field.description or "").split())
         lines.append(f"| `{key}` | `{_cell(type_name(field.annotation))}` | {_cell(_default(field))} | {_cell(meaning)} |")
         for sub in _models_in(field.annotation):
             container = typing.get_origin(field.annotation)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from engine.app.schema import reference
-from tests.engine.test_cli import esk
+from tests.helpers import esk
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 
@@ -51,7 +51,7 @@ def test_check_contract_table_shows_every_name_in_full(width: int) -> None:
     from rich.console import Console
 
     from engine.report.tables import contract_tables
-    from tests.conftest import validated
+    from tests.helpers import validated
 
     c = validated().compiled
     console = Console(width=width, record=True, file=open("/dev/null", "w"))  # noqa: SIM115

@@ -15,7 +15,7 @@ import yaml
 
 from engine.errors import InfraFailure
 from envs.tasks import TASK_DIR
-from tests.engine.test_cli import esk
+from tests.helpers import esk
 
 ESK = str(Path(sys.executable).with_name("esk"))
 
@@ -156,7 +156,7 @@ def test_no_progress_is_reported_with_distance_and_trend_on_a_stuck_episode(worl
     from policies.components import make_oracle
     from policies.planners import TemplatePlanner
     from policies.schedulers import RuleScheduler
-    from tests.conftest import validated
+    from tests.helpers import validated
 
     env = world_env("put_box_in_zone")
     v = validated(["task=put_box_in_zone", "loop.budgets.recoveries=1", "loop.skills.recover.params.strategies.no_progress=abort"])
