@@ -110,3 +110,7 @@ ACTORS: Registry[Callable[..., Any]] = Registry("actor")
 VERIFIERS: Registry[Callable[..., Any]] = Registry("verifier")
 #: Planners: ``factory(params, env) -> Planner``.
 PLANNERS: Registry[Callable[..., Any]] = Registry("planner")
+#: Plan verbs (``approach``, ``carry``…): ``fn`` is the scripted expert's behaviour; ``meta`` carries ``doc``,
+#: ``holds`` (the object is in the hand throughout), ``grasps`` (the hand takes the object), ``moves`` (the
+#: hand travels to a target) and ``done`` (the oracle's check). Task validation asks this registry.
+PLAN_VERBS: Registry[Callable[..., Any]] = Registry("plan verb")

@@ -57,7 +57,11 @@ CHECK_DOCS = (
 #: How high (m) the pinch site hovers above a prop it approaches (grasping.HOVER) and carries above a target.
 HOVER = 0.05
 #: Verbs whose object the hand must pinch.
-GRASP_VERBS = ("approach", "descend", "grasp", "lift", "carry", "lower", "place", "stack", "return")
+def grasp_verbs() -> frozenset[str]:
+    """Verbs whose object the hand takes (their registration says so)."""
+    from engine.registry import PLAN_VERBS
+
+    return frozenset(n for n in PLAN_VERBS if PLAN_VERBS.entry(n).meta["grasps"])
 
 
 def problems(spec: Any) -> list[ConfigError]:
@@ -68,7 +72,7 @@ def problems(spec: Any) -> list[ConfigError]:
     scene = spec.scene
     for name, prop in scene.props.items():
         out += _size(name, prop)
-    grasped = {s.object for s in spec.subgoals if s.verb in GRASP_VERBS}
+    grasped = {s.object for s in spec.subgoals if s.verb in grasp_verbs()}
     for name in sorted(grasped & set(scene.props)):
         out += _fits_hand(name, scene.props[name])
     for name, place in scene.place.items():
@@ -258,7 +262,7 @@ def check_reset(env: Any, solver: Any) -> None:
 
 
 def _grasped(env: Any) -> list[str]:
-    return sorted({s.object for s in env.spec.subgoals if s.verb in GRASP_VERBS and s.object})
+    return sorted({s.object for s in env.spec.subgoals if s.verb in grasp_verbs() and s.object})
 
 
 def _fmt(pos: Any) -> str:

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from engine.app.schema import model_reference, registry_table
 from envs import physical, predicates
-from envs.task_spec import BUILTIN_ENTITIES, VERB_DOCS, TaskSpec
+from engine.registry import PLAN_VERBS
+from envs.task_spec import BUILTIN_ENTITIES, TaskSpec
 
 
 def task_reference() -> str:
@@ -24,7 +25,7 @@ def task_reference() -> str:
         *model_reference(TaskSpec, "task"),
         '## Plan verbs (`task.plan`: `"<verb> <object> [to <target>]"`)',
         "",
-        *registry_table("Verbs", VERB_DOCS.items()),
+        *registry_table("Verbs", ((n, PLAN_VERBS.entry(n).meta["doc"]) for n in PLAN_VERBS)),
         "## Success predicates (`task.success`)",
         "",
         *registry_table("Predicates", predicates.PREDICATE_DOCS.items(), "Combine with `all: [...]`, `any: [...]`, `not: {...}`."),

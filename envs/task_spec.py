@@ -13,6 +13,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from engine.errors import ConfigError, did_you_mean, raise_all
+from engine.registry import PLAN_VERBS
 from engine.types import Subgoal
 from envs import physical, predicates
 
@@ -20,22 +21,6 @@ from envs import physical, predicates
 BUILTINS = ("reach_site", "lift_brick", "place_brick", "place_cradle", "lift_large_box", "stack_2_bricks")
 
 #: Verbs the scripted expert and the oracle verifier understand, with what each subgoal asks.
-VERB_DOCS = {
-    "approach": "`approach X`: hover the open hand over X, aligned with its grasp axis",
-    "descend": "`descend X`: lower the open hand around X to the grasp pose",
-    "grasp": "`grasp X`: close the fingers on X until it is held",
-    "lift": "`lift X`: raise the held X by `expert.lift_height`",
-    "carry": "`carry X to T`: move the held X over T (a region, bin, place or object) at carrying height",
-    "lower": "`lower X to T`: lower the held X onto T until it rests just above its seat",
-    "release": "`release X`: open the hand until X rests on its own",
-    "press": "`press X`: push X down by `expert.press_depth` (Duplo studs click only under force)",
-    "retreat": "`retreat`: raise the open hand clear of everything",
-    "reach": "`reach T`: bring the pinch site within 2 cm of T",
-    "place": "`place X to T`: the whole pick-and-place (done when X rests at T)",
-    "stack": "`stack X to T`: like place, onto another object",
-    "return": "`return X`: put X back where it started (needs `memory.places.X_start`)",
-}
-VERBS = tuple(VERB_DOCS)
 
 Vec3 = tuple[float, float, float]
 Rgba = tuple[float, float, float, float]
@@ -268,8 +253,8 @@ def _check_subgoal(i: int, text: str, names: dict[str, str]) -> None:
         subgoal = Subgoal.parse(text)
     except ValueError as e:
         raise ConfigError(path, str(e), value=text) from e
-    if subgoal.verb not in VERBS:
-        raise ConfigError(path, f"unknown verb '{subgoal.verb}'", value=text, hint=_hint(subgoal.verb, VERBS))
+    if subgoal.verb not in PLAN_VERBS:
+        raise ConfigError(path, f"unknown verb '{subgoal.verb}'", value=text, hint=_hint(subgoal.verb, list(PLAN_VERBS)))
     for arg in subgoal.args:
         _known(arg, names, path, "name", value=text)
     if subgoal.verb == "return" and names.get(f"{subgoal.object}_start") != "place":

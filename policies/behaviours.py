@@ -309,9 +309,3 @@ def place(world, subgoal: Subgoal, params: geo.Params) -> Motion:
     if world.touching.get(obj, 0) and world.closure > checks.OPEN_CLOSURE:
         return release(world, primitive, params)
     return grasp(world, primitive, params)
-
-
-BEHAVIOURS = {
-    "approach": approach, "descend": descend, "grasp": grasp, "lift": lift, "carry": carry, "lower": lower,
-    "release": release, "press": press, "retreat": retreat, "reach": reach, "place": place, "stack": place, "return": place,
-}

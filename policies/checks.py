@@ -29,7 +29,6 @@ REST_SPEED = 0.05
 SETTLED_FINGERS = 0.6
 OPEN_CLOSURE = 0.4
 #: Verbs during which the object must stay in the hand.
-HOLDING_VERBS = ("lift", "carry", "lower")
 
 
 def _near_xy(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
@@ -132,32 +131,76 @@ def return_place(world, obj: str) -> str:
     return f"{obj}_start"
 
 
-_DONE: dict[str, Callable[..., bool]] = {
-    "approach": lambda w, s, p, plan, i: at_hover(w, s.object),
-    "descend": lambda w, s, p, plan, i: at_grasp(w, s.object),
-    "grasp": lambda w, s, p, plan, i: grasped(w, s.object),
-    "lift": lambda w, s, p, plan, i: lifted(w, s.object, p),
-    "carry": lambda w, s, p, plan, i: above(w, s.object, s.target, p),
-    "lower": lambda w, s, p, plan, i: lowered(w, s.object, s.target, p),
-    "press": lambda w, s, p, plan, i: seated(w, s.object, p),
-    "release": lambda w, s, p, plan, i: let_go(w, s.object),
-    "retreat": lambda w, s, p, plan, i: retreated(w, p),
-    "reach": lambda w, s, p, plan, i: reached(w, s.object),
-    "place": lambda w, s, p, plan, i: resting(w, s.object) and placed(w, s.object, s.target),
-    "stack": lambda w, s, p, plan, i: resting(w, s.object) and placed(w, s.object, s.target),
-    "return": lambda w, s, p, plan, i: resting(w, s.object) and placed(w, s.object, return_place(w, s.object)),
-}
+# Done-checks, one per plan verb: ``done_<verb>(world, subgoal, params, plan, index)`` (policies/verbs.py
+# registers each verb with its check).
+
+
+def done_approach(w, s, p, plan, i) -> bool:  # noqa: D103
+    return at_hover(w, s.object)
+
+
+def done_descend(w, s, p, plan, i) -> bool:  # noqa: D103
+    return at_grasp(w, s.object)
+
+
+def done_grasp(w, s, p, plan, i) -> bool:  # noqa: D103
+    return grasped(w, s.object)
+
+
+def done_lift(w, s, p, plan, i) -> bool:  # noqa: D103
+    return lifted(w, s.object, p)
+
+
+def done_carry(w, s, p, plan, i) -> bool:  # noqa: D103
+    return above(w, s.object, s.target, p)
+
+
+def done_lower(w, s, p, plan, i) -> bool:  # noqa: D103
+    return lowered(w, s.object, s.target, p)
+
+
+def done_press(w, s, p, plan, i) -> bool:  # noqa: D103
+    return seated(w, s.object, p)
+
+
+def done_release(w, s, p, plan, i) -> bool:  # noqa: D103
+    return let_go(w, s.object)
+
+
+def done_retreat(w, s, p, plan, i) -> bool:  # noqa: D103
+    return retreated(w, p)
+
+
+def done_reach(w, s, p, plan, i) -> bool:  # noqa: D103
+    return reached(w, s.object)
+
+
+def done_place(w, s, p, plan, i) -> bool:  # noqa: D103
+    return resting(w, s.object) and placed(w, s.object, s.target)
+
+
+def done_return(w, s, p, plan, i) -> bool:  # noqa: D103
+    return resting(w, s.object) and placed(w, s.object, return_place(w, s.object))
+
+
+def holds(verb: str) -> bool:
+    """Whether the object is in the hand throughout a subgoal of ``verb`` (the verb's registration says)."""
+    from engine.registry import PLAN_VERBS
+
+    return verb in PLAN_VERBS and bool(PLAN_VERBS.entry(verb).meta["holds"])
 
 
 def is_done(world, subgoal: Subgoal, params: geo.Params, plan: Sequence[Subgoal] = (), index: int = 0) -> bool:
     """Whether ``subgoal`` is achieved in ``world``."""
-    return bool(_DONE[subgoal.verb](world, subgoal, params, plan, index))
+    from engine.registry import PLAN_VERBS
+
+    return bool(PLAN_VERBS.entry(subgoal.verb).meta["done"](world, subgoal, params, plan, index))
 
 
 def failure(world, subgoal: Subgoal, plan: Sequence[Subgoal] = (), index: int = 0) -> str | None:
     """A failure code when the active subgoal cannot succeed by continuing, else ``None``."""
     obj = subgoal.object
-    if subgoal.verb in HOLDING_VERBS and world.held != obj:
+    if holds(subgoal.verb) and world.held != obj:
         return OBJECT_DROPPED
     if subgoal.verb == "grasp" and world.held != obj and world.closure >= 0.85 \
             and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS:

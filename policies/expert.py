@@ -16,7 +16,8 @@ import numpy as np
 
 from engine.types import ActRequest, Subgoal
 from policies import geometry as geo
-from policies.behaviours import BEHAVIOURS, CLOSE, GRIP, SQUEEZE, Motion, nudge_away
+from engine.registry import PLAN_VERBS
+from policies.behaviours import CLOSE, GRIP, SQUEEZE, Motion, nudge_away
 from policies.grasping import GAP_PER_CLOSURE, MIN_CLEARANCE, OPEN_GAP
 from policies.kinematics import ArmPlanner, Waypoint
 from policies.stages import StageTracker
@@ -66,7 +67,7 @@ class ScriptedExpert:
 
     def motion(self, world: Any, subgoal: Subgoal) -> Motion:
         """The motion the expert would execute for ``subgoal`` in ``world``."""
-        behaviour = BEHAVIOURS.get(subgoal.verb)
+        behaviour = PLAN_VERBS.get(subgoal.verb) if subgoal.verb in PLAN_VERBS else None
         if behaviour is None:
             raise ValueError(f"the scripted expert has no behaviour for verb '{subgoal.verb}'")
         motion = behaviour(world, subgoal, self.params)

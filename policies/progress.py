@@ -23,8 +23,6 @@ NO_PROGRESS = "no_progress"
 UNREACHABLE = "unreachable"
 #: Metres of progress one radian of wrist turn still to do counts for.
 TURN_WEIGHT = 0.05
-#: Verbs whose progress is a pinch-site distance.
-MOVING_VERBS = ("approach", "descend", "lift", "carry", "lower", "retreat", "reach", "press", "return", "place", "stack")
 
 
 @dataclass
@@ -50,12 +48,12 @@ class ProgressMeter:
 
     def target(self, world: Any, subgoal: Any, params: Any) -> tuple[np.ndarray, np.ndarray | None] | None:
         """Where (and how turned) the expert's motion for ``subgoal`` takes the pinch site now (None: nowhere)."""
-        from policies.behaviours import BEHAVIOURS  # imports MuJoCo (the planner's waypoints)
+        from engine.registry import PLAN_VERBS
 
-        if subgoal.verb not in MOVING_VERBS or subgoal.verb not in BEHAVIOURS:
+        if subgoal.verb not in PLAN_VERBS or not PLAN_VERBS.entry(subgoal.verb).meta["moves"]:  # progress is a pinch-site distance
             return None
         try:
-            motion = BEHAVIOURS[subgoal.verb](world, subgoal, params)
+            motion = PLAN_VERBS.get(subgoal.verb)(world, subgoal, params)
         except (KeyError, ValueError, IndexError):
             return None
         if not motion.waypoints:

@@ -21,13 +21,14 @@ def test_the_docs_page_is_in_sync_with_the_models(what: str) -> None:
 
 def test_the_task_reference_names_every_field_verb_predicate_and_shape() -> None:
     from envs import physical, predicates
-    from envs.task_spec import VERBS, ExpertSpec, PropSpec, TaskSpec
+    from engine.registry import PLAN_VERBS
+    from envs.task_spec import ExpertSpec, PropSpec, TaskSpec
 
     text = reference("task")
     for model in (TaskSpec, PropSpec, ExpertSpec):
         for name in model.model_fields:
             assert f"| `{name}` |" in text, name
-    for name in (*VERBS, *predicates.PREDICATE_DOCS, *physical.SIZE_DOCS):
+    for name in (*PLAN_VERBS, *predicates.PREDICATE_DOCS, *physical.SIZE_DOCS):
         assert f"| `{name}` |" in text, name
     assert "`near: {object, to, within: 0.05}`" in text  # within has a default: the reference says so
 
