@@ -4,8 +4,8 @@ TaskSpec models, the plan verbs, the success predicates, the prop shapes and the
 from __future__ import annotations
 
 from engine.app.schema import model_reference, registry_table
-from envs import physical, predicates
 from engine.registry import PLAN_VERBS
+from envs import physical, predicates
 from envs.task_spec import BUILTIN_ENTITIES, TaskSpec
 
 

@@ -7,7 +7,7 @@ stage inference use them. Plain numpy.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -135,51 +135,51 @@ def return_place(world, obj: str) -> str:
 # registers each verb with its check).
 
 
-def done_approach(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_approach(w, s, p, plan, i) -> bool:
     return at_hover(w, s.object)
 
 
-def done_descend(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_descend(w, s, p, plan, i) -> bool:
     return at_grasp(w, s.object)
 
 
-def done_grasp(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_grasp(w, s, p, plan, i) -> bool:
     return grasped(w, s.object)
 
 
-def done_lift(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_lift(w, s, p, plan, i) -> bool:
     return lifted(w, s.object, p)
 
 
-def done_carry(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_carry(w, s, p, plan, i) -> bool:
     return above(w, s.object, s.target, p)
 
 
-def done_lower(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_lower(w, s, p, plan, i) -> bool:
     return lowered(w, s.object, s.target, p)
 
 
-def done_press(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_press(w, s, p, plan, i) -> bool:
     return seated(w, s.object, p)
 
 
-def done_release(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_release(w, s, p, plan, i) -> bool:
     return let_go(w, s.object)
 
 
-def done_retreat(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_retreat(w, s, p, plan, i) -> bool:
     return retreated(w, p)
 
 
-def done_reach(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_reach(w, s, p, plan, i) -> bool:
     return reached(w, s.object)
 
 
-def done_place(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_place(w, s, p, plan, i) -> bool:
     return resting(w, s.object) and placed(w, s.object, s.target)
 
 
-def done_return(w, s, p, plan, i) -> bool:  # noqa: D103
+def done_return(w, s, p, plan, i) -> bool:
     return resting(w, s.object) and placed(w, s.object, return_place(w, s.object))
 
 

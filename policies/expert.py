@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from engine.registry import PLAN_VERBS
 from engine.types import ActRequest, Subgoal
 from policies import geometry as geo
-from engine.registry import PLAN_VERBS
 from policies.behaviours import CLOSE, GRIP, SQUEEZE, Motion, nudge_away
 from policies.grasping import GAP_PER_CLOSURE, MIN_CLEARANCE, OPEN_GAP
 from policies.kinematics import ArmPlanner, Waypoint
