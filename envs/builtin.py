@@ -87,16 +87,13 @@ def _stack_binding(settings: Any) -> TaskBinding:
     return TaskBinding(task=task, objects=objects, success=success)
 
 
-_BUILDERS: dict[str, Callable[[Any], TaskBinding]] = {
-    "reach_site": _reach_binding,
-    "lift_brick": lambda s: _lift_binding("duplo", "brick", s),
-    "lift_large_box": lambda s: _lift_binding("box", "box", s),
-    "place_brick": lambda s: _place_binding("duplo", "pedestal", s),
-    "place_cradle": lambda s: _place_binding("cradle", "cradle", s),
-    "stack_2_bricks": _stack_binding,
-}
+#: How each binding kind of ``envs.task_spec.BUILTIN_TASKS`` is built: ``fn(*args, settings)``.
+_BINDINGS: dict[str, Callable[..., TaskBinding]] = {"reach": _reach_binding, "lift": _lift_binding, "place": _place_binding, "stack": _stack_binding}
 
 
 def build_builtin(name: str, settings: Any) -> TaskBinding:
     """Construct the built-in task ``name`` with observation ``settings``."""
-    return _BUILDERS[name](settings)
+    from envs.task_spec import BUILTIN_TASKS
+
+    task = BUILTIN_TASKS[name]
+    return _BINDINGS[task.binding](*task.args, settings)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from engine.app.schema import model_reference, registry_table
 from engine.registry import PLAN_VERBS
 from envs import physical, predicates
-from envs.task_spec import BUILTIN_ENTITIES, TaskSpec
+from envs.task_spec import BUILTIN_TASKS, TaskSpec
 
 
 def task_reference() -> str:
@@ -36,7 +36,7 @@ def task_reference() -> str:
         "",
         *registry_table(
             "Built-ins",
-            ((name, "names: " + ", ".join(f"`{n}` ({k})" for n, k in names.items())) for name, names in BUILTIN_ENTITIES.items()),
+            ((name, "names: " + ", ".join(f"`{n}` ({k})" for n, k in names.items())) for name, names in ((n, b.entities) for n, b in BUILTIN_TASKS.items())),
         ),
         "## Physical checks (at `esk check`, and again at reset for the sampled values)",
         "",

@@ -18,7 +18,26 @@ from engine.types import Subgoal
 from envs import physical, predicates
 
 #: dm_control manipulation tasks this project wraps (feature observations; vision is a make_env option).
-BUILTINS = ("reach_site", "lift_brick", "place_brick", "place_cradle", "lift_large_box", "stack_2_bricks")
+class BuiltinTask(BaseModel):
+    """A dm_control built-in task: the names a plan may use (with their kind), and how ``envs.builtin``
+    binds it (a binding kind and its arguments)."""
+
+    model_config = ConfigDict(frozen=True)
+    entities: dict[str, str]
+    binding: str
+    args: tuple[str, ...] = ()
+
+
+#: The built-in tasks, listed once: validation, the reference and the env builder all read this table.
+BUILTIN_TASKS: dict[str, BuiltinTask] = {
+    "reach_site": BuiltinTask(entities={"target": "region"}, binding="reach"),
+    "lift_brick": BuiltinTask(entities={"brick": "prop"}, binding="lift", args=("duplo", "brick")),
+    "lift_large_box": BuiltinTask(entities={"box": "prop"}, binding="lift", args=("box", "box")),
+    "place_brick": BuiltinTask(entities={"brick": "prop", "pedestal": "fixed"}, binding="place", args=("duplo", "pedestal")),
+    "place_cradle": BuiltinTask(entities={"brick": "prop", "cradle": "fixed"}, binding="place", args=("cradle", "cradle")),
+    "stack_2_bricks": BuiltinTask(entities={"red_brick": "fixed", "green_brick": "prop"}, binding="stack"),
+}
+BUILTINS = tuple(BUILTIN_TASKS)
 
 #: Verbs the scripted expert and the oracle verifier understand, with what each subgoal asks.
 
@@ -183,7 +202,7 @@ def _collect(check: Any, *args: Any) -> list[ConfigError]:
 def task_entities(spec: TaskSpec) -> dict[str, str]:
     """Every name a plan or predicate may use, with its kind (prop, region, container, place, alias)."""
     if spec.builtin is not None:
-        return dict(BUILTIN_ENTITIES[spec.builtin])
+        return dict(BUILTIN_TASKS[spec.builtin].entities)
     names: dict[str, str] = {}
     for name, prop in spec.scene.props.items():
         names[name] = "container" if prop.shape == "bin" else "prop"
@@ -196,14 +215,6 @@ def task_entities(spec: TaskSpec) -> dict[str, str]:
 
 
 #: Names each built-in task exposes (the adapter binds them to dm_control entities).
-BUILTIN_ENTITIES: dict[str, dict[str, str]] = {
-    "reach_site": {"target": "region"},
-    "lift_brick": {"brick": "prop"},
-    "lift_large_box": {"box": "prop"},
-    "place_brick": {"brick": "prop", "pedestal": "fixed"},
-    "place_cradle": {"brick": "prop", "cradle": "fixed"},
-    "stack_2_bricks": {"red_brick": "fixed", "green_brick": "prop"},
-}
 
 
 def _schema_errors(error: ValidationError) -> list[ConfigError]:
