@@ -17,6 +17,7 @@ from engine.registry import PLAN_VERBS
 from engine.types import Subgoal
 from envs import physical, predicates
 
+
 #: dm_control manipulation tasks this project wraps (feature observations; vision is a make_env option).
 class BuiltinTask(BaseModel):
     """A dm_control built-in task: the names a plan may use (with their kind), and how ``envs.builtin``
