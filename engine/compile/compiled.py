@@ -108,7 +108,7 @@ class CompiledLoop:
     dag: ArtifactDag
     budgets: Mapping[str, int]
     finish_requires: tuple[Check, ...]
-    roles: RolesSpec = RolesSpec()
+    roles: RolesSpec = field(default_factory=RolesSpec)
     value_types: Mapping[str, Any] = field(default_factory=dict)  # kind -> class (or tuple), only checked kinds
     dispatch: Mapping[tuple[str, str], str] = field(default_factory=dict)  # (phase, trigger) -> destination
 

@@ -9,13 +9,14 @@ no budget bounds.
 from __future__ import annotations
 
 import inspect
+import itertools
 from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from engine.compile.machine import build_machine, dispatch_table
 from engine.compile.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
+from engine.compile.machine import build_machine, dispatch_table
 from engine.errors import ConfigError, unknown_name
 from engine.registry import EFFECTS, PREDICATES, SKILLS
 from engine.runtime.artifacts import ArtifactDag
@@ -363,7 +364,7 @@ def _check_bounded(edges: tuple[Edge, ...], path: str) -> None:
             graph.setdefault(e.source, []).append(e.dest)
     cycle = _find_cycle(graph)
     if cycle:
-        hops = [f"{a} -> {b}" for a, b in zip(cycle, cycle[1:], strict=False)]
+        hops = [f"{a} -> {b}" for a, b in itertools.pairwise(cycle)]
         triggers = sorted({e.trigger for e in edges if not e.bounded and f"{e.source} -> {e.dest}" in hops})
         raise ConfigError(
             f"{path}.routes",

@@ -17,6 +17,7 @@ from engine.compile.compiled import CompiledLoop, CompiledSkill
 from engine.errors import ChunkRejected, ContractViolation
 from engine.record.values import summarize
 from engine.runtime.artifacts import Artifact, stamp_of
+from engine.runtime.components import EnvAdapter
 from engine.runtime.decisions import Blocked, RunSkill
 from engine.runtime.events import ArtifactDiscarded, ArtifactWritten, ChunkExecuted, DecisionBlocked, Event, FailureRecorded, Invalidated
 from engine.runtime.guards import r_act
@@ -27,7 +28,7 @@ from engine.types import ActionChunk, ActionSpec, ActReply, ActRequest, Executio
 class Episode:
     """One episode in progress: owns ``s_t`` and every change to it."""
 
-    def __init__(self, compiled: CompiledLoop, env: Any, action_spec: ActionSpec, emit: Callable[[Event], None], next_request_id: Callable[[], int]) -> None:
+    def __init__(self, compiled: CompiledLoop, env: EnvAdapter, action_spec: ActionSpec, emit: Callable[[Event], None], next_request_id: Callable[[], int]) -> None:
         self.compiled = compiled
         self.env = env
         self.action_spec = action_spec

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field, PositiveInt
 
+from engine.runtime.components import Actor, EnvAdapter
 from engine.runtime.wrappers import Wrapper
 from engine.spec.loop import Strict
 from engine.types import ActReply, ActRequest, Observation
@@ -51,7 +52,7 @@ class FaultSpec(Strict):
     chunk_on_subgoal: PositiveInt = Field(1, description="with on_verb: the k-th chunk on that subgoal")
     probability: float = Field(1.0, ge=0, le=1)
     times: PositiveInt = 1
-    params: dict[str, Any] = {}
+    params: dict[str, Any] = Field(default_factory=dict)
 
     @property
     def physical(self) -> bool:
@@ -125,10 +126,10 @@ class FaultInjector:
     def stale(self, obs: Observation, previous: Observation | None) -> Observation:
         """When a skill captures: maybe hand back the previous (older) reading instead."""
         for i, spec in enumerate(self.specs):
-            if spec.kind is FaultKind.stale_observation and previous is not None and previous.step < obs.step:
-                if self._due(i, spec, self.executed, None, 0):
-                    self._fire(spec.kind, f"reading from step {previous.step} at step {obs.step}")
-                    return previous
+            older = previous is not None and previous.step < obs.step
+            if spec.kind is FaultKind.stale_observation and older and self._due(i, spec, self.executed, None, 0):
+                self._fire(spec.kind, f"reading from step {previous.step} at step {obs.step}")  # type: ignore[union-attr]
+                return previous  # type: ignore[return-value]
         return obs
 
 
@@ -200,7 +201,7 @@ class FaultyEnv(Wrapper):
         return self.injector.stale(obs, previous)
 
 
-def with_faults(actor: Any, env: Any, specs: list[FaultSpec], seed: int) -> tuple[Any, Any, FaultInjector]:
+def with_faults(actor: Actor | None, env: EnvAdapter, specs: list[FaultSpec], seed: int) -> tuple[Any, Any, FaultInjector]:
     """Wrap ``actor`` and ``env`` with the configured faults; returns (actor, env, injector)."""
     injector = FaultInjector(specs, seed)
     faulty_env = FaultyEnv(env, injector)

@@ -21,7 +21,7 @@ from typing import Any
 from engine.compile.compiled import CompiledLoop, CompiledSkill
 from engine.errors import EskError, InfraFailure, SkillFailure
 from engine.record.stats import EpisodeStats
-from engine.runtime.components import EnvAdapter, Scheduler
+from engine.runtime.components import Actor, EnvAdapter, Planner, Scheduler, Verifier
 from engine.runtime.context import ContextBuilder, to_prompt
 from engine.runtime.decisions import AdvanceStage, Decision, FinishRun, RunSkill
 from engine.runtime.episode import Episode
@@ -119,9 +119,9 @@ class AgentLoop:
         env: EnvAdapter,
         scheduler: Scheduler,
         *,
-        actor: Any = None,
-        verifier: Any = None,
-        planner: Any = None,
+        actor: Actor | None = None,
+        verifier: Verifier | None = None,
+        planner: Planner | None = None,
         observers: Sequence[Any] = (),
         strict: bool = False,
         timers: Counter[str] | None = None,

@@ -16,6 +16,7 @@ from typing import Any
 from engine.compile.compiled import CompiledSkill
 from engine.errors import ContractViolation
 from engine.runtime.artifacts import Artifact
+from engine.runtime.components import EnvAdapter
 from engine.runtime.episode import Episode
 from engine.types import ActionSpec, ActRequest, ExecutionReport, Failure, Observation
 
@@ -33,7 +34,7 @@ class SkillResult:
 class EnvView:
     """The environment as skills see it: sensors and privileged state, but no ``step``, ``reset`` or evaluator."""
 
-    def __init__(self, env: Any) -> None:
+    def __init__(self, env: EnvAdapter) -> None:
         self._env = env
         self.task_name: str = env.task_name
         self.instruction: str = env.instruction
