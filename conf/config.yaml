@@ -14,6 +14,7 @@ defaults:
   - _self_
 
 seed: 0            # episode i uses seed + i
+fork: null        # TRACE@STEP: start every episode from the physics state a trace saved at env step STEP
 faults: []         # fault injection, e.g. [{kind: nan_chunk, at_chunk: 2}] (see engine/faults.py)
 
 run:
@@ -30,6 +31,7 @@ graph:
   format: mermaid  # mermaid | dot | svg | png | json
   out: null
   overlay: null    # a run or sweep dir: label transitions with visit counts from its traces
+  plan: false      # draw the task's plan (subgoals, the phases each passes through) beside the machine
 
 serve:             # `esk serve actor=expert|learned`: our actor behind the OpenPI websocket protocol
   host: 127.0.0.1  # loopback unless you mean it (0.0.0.0 listens on every interface)

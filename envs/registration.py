@@ -7,7 +7,15 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from engine.registry import ENVS
+from envs.perturb import PARAMS as PERTURB_PARAMS
+from envs.physical import notes as physical_notes
 from envs.task_spec import TaskSpec, validate_task
+
+
+def _task_reference() -> str:
+    from envs.reference import task_reference
+
+    return task_reference()
 
 
 class DmControlParams(BaseModel):
@@ -21,9 +29,25 @@ class DmControlParams(BaseModel):
     prop_features: bool = Field(True, description="include prop poses in the feature observations")
 
 
-@ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), default_world=True)
+@ENVS.register(
+    "dm_control",
+    params=DmControlParams,
+    validate_task=validate_task,
+    perturbations=("drop_held", "push", "diverge"),
+    fault_params=PERTURB_PARAMS,
+    task_reference=_task_reference,
+    task_notes=physical_notes,
+    default_world=True,
+)
 def make_dm_control(params: DmControlParams, task: TaskSpec) -> Any:
     """A dm_control manipulation task behind the EnvAdapter protocol."""
     from envs import make_env
 
-    return make_env(task, vision=params.vision, image_size=params.image_size, render_quality=params.render_quality, cameras=tuple(params.cameras), prop_features=params.prop_features)
+    return make_env(
+        task,
+        vision=params.vision,
+        image_size=params.image_size,
+        render_quality=params.render_quality,
+        cameras=tuple(params.cameras),
+        prop_features=params.prop_features,
+    )

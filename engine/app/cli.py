@@ -24,6 +24,7 @@ from engine.app.config import Validated, validate_config
 from engine.app.hydra_errors import EXIT_CONFIG, die, install
 from engine.errors import ConfigError, EskError, did_you_mean
 from engine.plugins import load_all
+from engine.registry import ENVS
 
 CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}
 #: check and graph write nothing into a run dir
@@ -79,8 +80,11 @@ def check_app(cfg: DictConfig) -> None:
     v, _ = resolve(cfg)
     ms = (time.perf_counter() - t0) * 1000
     console = wide_console()
-    for table in contract_tables(v.compiled):
+    for table in contract_tables(v.compiled, console.width):
         console.print(table)
+    notes = ENVS.entry(v.app.env.name).meta.get("task_notes")  # what the env flags about the task without refusing it
+    for line in notes(v.task) if notes else ():
+        console.print(f"[yellow]note[/]: {line}", soft_wrap=True)
     c = v.compiled
     console.print(
         f"[green]ok[/]: loop '{c.spec.name}' — {len(c.order)} phases, {len(c.skills)} skills, {len(c.routes)} routes, "
@@ -101,13 +105,14 @@ def graph_app(cfg: DictConfig) -> None:
             "graph.overlay", f"no such run or sweep dir '{spec.overlay}'", value=spec.overlay, hint="give a dir that `esk run` wrote"
         )
     overlay = g.overlay_from_traces(g.find_traces(spec.overlay)) if spec.overlay else None
+    plan = g.task_plan(v.app.task) if spec.plan else None
     fmt = spec.format.value
     if fmt in ("svg", "png"):
         out = Path(spec.out or f"graph.{fmt}")
-        g.render(g.to_dot(v.compiled, overlay), out, fmt)
+        g.render(g.to_dot(v.compiled, overlay, plan), out, fmt)
         print(f"wrote {out}")
         return
-    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay)
+    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay, plan)
     if spec.out:
         Path(spec.out).write_text(text, encoding="utf-8")
         print(f"wrote {spec.out}")
@@ -322,9 +327,10 @@ def main(argv: list[str] | None = None) -> None:
             EXIT_CONFIG,
             "esk: --experimental-rerun is not supported: it unpickles a file; rerun with the run's overrides (.hydra/overrides.yaml)",
         )
-    if verb == "report" and overrides and "=" not in overrides[0]:
-        overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
-    quiet = _QUIET if verb in ("check", "graph", "report") else []
+    positional = {"report": "report.dir", "replay": "+replay.trace", "schema": "+schema.what"}.get(verb)
+    if positional and overrides and "=" not in overrides[0]:
+        overrides = [f"{positional}={overrides[0]}", *overrides[1:]]  # esk report DIR, esk replay TRACE
+    quiet = _QUIET if verb in ("check", "graph", "report", "replay", "schema") else []
     if quiet and not {"-m", "--multirun"} & set(flags):
         quiet = [*quiet, "hydra.mode=RUN"]  # a preset's sweep is not checked point by point unless -m asks
     sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]

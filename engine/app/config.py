@@ -16,9 +16,10 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 
+from engine.app.fault_params import fault_param_errors
 from engine.compile.compiled import CompiledLoop
 from engine.compile.compiler import compile_loop
-from engine.errors import ConfigError, did_you_mean
+from engine.errors import ConfigError, did_you_mean, raise_all
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
 from engine.runtime.faults import FaultSpec
 from engine.spec.loop import LoopSpec, Strict
@@ -77,6 +78,7 @@ class GraphSpec(Strict):
     format: GraphFormat = GraphFormat.mermaid
     out: str | None = Field(None, description="output file; default: print mermaid/dot/json, or graph.<format>")
     overlay: str | None = Field(None, description="a run or sweep dir whose traces give visit/block counts")
+    plan: bool = Field(False, description="draw the task's plan (its subgoals and the phases each passes through) beside the machine")
 
 
 class ReportSpec(Strict):
@@ -105,6 +107,7 @@ class AppConfig(Strict):
     ablation: dict[str, Any] = Field({}, description="which ablation this config is (set by conf/ablation)")
     experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
     report: ReportSpec = ReportSpec()
+    fork: str | None = Field(None, description="TRACE@STEP: start every episode from the state that trace saved at env step STEP")
     serve: dict[str, Any] = Field({}, description="settings of `esk serve` (validated by the package that serves)")
 
 
@@ -219,11 +222,8 @@ def _check_components(app: AppConfig, compiled: CompiledLoop, params: Mapping[st
     perturbations = ENVS.entry(app.env.name).meta.get("perturbations", ())
     for i, fault in enumerate(app.faults):
         if fault.physical and fault.kind.value not in perturbations:
-            raise ConfigError(
-                f"faults[{i}].kind",
-                f"env '{app.env.name}' cannot perturb '{fault.kind.value}'",
-                hint=f"it supports: {', '.join(perturbations) or 'none'}",
-            )
+            raise ConfigError(f"faults[{i}].kind", f"env '{app.env.name}' cannot perturb '{fault.kind.value}'", hint=f"it supports: {', '.join(perturbations) or 'none'}")
+    raise_all(fault_param_errors(app.faults, ENVS.entry(app.env.name).meta.get("fault_params", {})))
 
 
 # ---------------------------------------------------------------- pydantic errors -> ConfigError
@@ -234,11 +234,22 @@ def validate_model(model: type[M], data: Any, prefix: str) -> M:
     try:
         return model.model_validate(data)
     except ValidationError as e:
-        raise _config_error(model, e, data, prefix) from None
+        errors = _distinct([_config_error(model, one, data, prefix) for one in e.errors()])
+        typos = {_sibling(err.path, err.value) for err in errors if err.message.startswith("required key is missing;")}
+        raise_all([err for err in errors if err.path not in typos])  # a typo of a required key: said once, at the key
+        raise  # unreachable: a ValidationError has at least one error
 
 
-def _config_error(model: type[BaseModel], error: ValidationError, data: Any, prefix: str) -> ConfigError:
-    first = min(error.errors(), key=lambda err: len(err["loc"]))  # union members add noise deeper down
+def _distinct(errors: list[ConfigError]) -> list[ConfigError]:
+    """Every problem once: a union's members report the same key (or keys below it) several times."""
+    by_path: dict[str, ConfigError] = {}
+    for err in errors:
+        by_path.setdefault(err.path, err)
+    paths = list(by_path)
+    return [e for p, e in by_path.items() if not any(p != q and p.startswith((q + ".", q + "[")) for q in paths)]
+
+
+def _config_error(model: type[BaseModel], first: Any, data: Any, prefix: str) -> ConfigError:
     parts, _ = _walk(first["loc"], data)
     path = _join(prefix, parts)
     kind = first["type"]
@@ -252,6 +263,11 @@ def _config_error(model: type[BaseModel], error: ValidationError, data: Any, pre
     value = first.get("input")
     shown = f" (got {value!r})" if not isinstance(value, dict | list) else ""
     return ConfigError(path, f"{first['msg']}{shown}", value=value)
+
+
+def _sibling(path: str, name: Any) -> str:
+    parent = path.rsplit(".", 1)[0] if "." in path else ""
+    return f"{parent}.{name}" if parent else str(name)
 
 
 def _missing(model: type[BaseModel], parts: list[Any], data: Any, path: str) -> ConfigError:

@@ -22,9 +22,10 @@ from engine.errors import ConfigError, EskError, did_you_mean
 EXIT_CONFIG = 2
 
 
-def die(code: int, message: str) -> NoReturn:
-    """Print one line to stderr and exit."""
-    sys.stderr.write(" ".join(message.split()) + "\n")
+def die(code: int, message: str, *more: str) -> NoReturn:
+    """Print one line (per message) to stderr and exit."""
+    for line in (message, *more):
+        sys.stderr.write(" ".join(line.split()) + "\n")
     sys.stderr.flush()
     sys.exit(code)
 
@@ -98,7 +99,7 @@ def run_and_report(func: Any) -> Any:
             raise
         config_error = _config_error_in(ex)
         if config_error is not None:
-            die(EXIT_CONFIG, f"esk: config error: {config_error.one_line()}")
+            die(EXIT_CONFIG, *(f"esk: config error: {e.one_line()}" for e in getattr(config_error, "errors", None) or (config_error,)))
         trace = sys.modules.get("engine.record.trace")  # not imported here: it needs numpy
         if trace is not None and isinstance(ex, trace.TraceError):
             die(EXIT_CONFIG, f"esk: bad input: {ex}")

@@ -7,6 +7,7 @@ archived or opened from a sweep dir without a server.
 from __future__ import annotations
 
 import base64
+import html
 import io
 import json
 from pathlib import Path
@@ -61,7 +62,13 @@ def _rows(trace: Trace) -> list[dict[str, Any]]:
     for ev in trace.events:
         if isinstance(ev, DecisionMade):
             d = ev.decision
-            rows[ev.step] = {"step": ev.step, "phase": ev.phase, "decision": f"run {d['skill']}" if d.get("kind") == "run_skill" else d.get("kind"), "outcome": "ok", "notes": []}
+            rows[ev.step] = {
+                "step": ev.step,
+                "phase": ev.phase,
+                "decision": f"run {d['skill']}" if d.get("kind") == "run_skill" else d.get("kind"),
+                "outcome": "ok",
+                "notes": [],
+            }
         row = rows.get(ev.step)
         if row is None:
             continue
@@ -76,7 +83,9 @@ def _rows(trace: Trace) -> list[dict[str, Any]]:
             row["notes"].append(f"chunk H={ev.horizon} → env step {ev.env_steps}")
         elif isinstance(ev, ArtifactWritten) and ev.kind in ("verification", "recovery") and isinstance(ev.summary, dict):
             s = ev.summary
-            row["notes"].append(f"verdict {s.get('route')}" if ev.kind == "verification" else f"recovery {s.get('strategy')} ({s.get('code')})")
+            row["notes"].append(
+                f"verdict {s.get('route')}" if ev.kind == "verification" else f"recovery {s.get('strategy')} ({s.get('code')})"
+            )
         elif isinstance(ev, PhaseChanged):
             row["notes"].append(f"→ {ev.dest}" + (f" via {ev.route}" if ev.route else ""))
     return [dict(r, notes="; ".join(r["notes"])) for r in rows.values()]
@@ -87,9 +96,20 @@ def page_data(trace: Trace) -> dict[str, Any]:
     end = trace.end
     rows = _rows(trace)
     last = rows[-1]["step"] if rows else 0
-    verdicts = [{"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "verification" and isinstance(e.summary, dict)]
-    recoveries = [{"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "recovery" and isinstance(e.summary, dict)]
+    verdicts = [
+        {"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "verification" and isinstance(e.summary, dict)
+    ]
+    recoveries = [
+        {"step": e.step, **e.summary} for e in trace.of_type(ArtifactWritten) if e.kind == "recovery" and isinstance(e.summary, dict)
+    ]
+    from engine.report.explain import FailureExplainer, one_line
+
+    explainer = FailureExplainer()
+    for ev in [trace.header, *trace.events]:
+        explainer.on_event(ev)
+    failure = explainer.explain(bool(end and end.success), "did not finish" if end is None else end.reason)
     return {
+        "failure": one_line(failure) if failure else "",
         "task": trace.header.task,
         "seed": trace.header.seed,
         "instruction": trace.header.instruction,
@@ -110,7 +130,9 @@ def write_page(trace_path: str | Path, out: str | Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     payload = json.dumps(data).replace("</", "<\\/")
-    out.write_text(_TEMPLATE.replace("__TITLE__", f"{data['task']} seed {data['seed']}").replace("__DATA__", payload), encoding="utf-8")
+    out.write_text(
+        _TEMPLATE.replace("__TITLE__", html.escape(f"{data['task']} seed {data['seed']}")).replace("__DATA__", payload), encoding="utf-8"
+    )
     return out
 
 
@@ -126,7 +148,7 @@ body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}h1{font-size:1.3
 table{border-collapse:collapse;font-size:12px}td,th{border-bottom:1px solid #eee;padding:2px 8px;text-align:left}
 tr.blocked td{background:#fff3e0}tr.failed td{background:#ffebee}
 </style></head><body>
-<h1 id="title"></h1><p id="instruction"></p><p id="outcome"></p>
+<h1 id="title"></h1><p id="instruction"></p><p id="outcome"></p><p id="why"></p>
 <h2>Phase timeline (loop steps)</h2><div id="timeline"></div>
 <h2>Camera frames</h2><div id="frames"></div>
 <h2>Verdicts and recoveries</h2><ul id="verdicts"></ul>
@@ -140,6 +162,7 @@ document.getElementById('instruction').textContent = d.instruction;
 const out = document.getElementById('outcome');
 out.textContent = `${d.success ? 'success' : 'failure'} (${d.reason})` + (d.env_steps !== null ? `, ${d.env_steps} env steps` : '');
 out.className = d.success ? 'ok' : 'bad';
+if (d.failure) document.getElementById('why').textContent = 'failed ' + d.failure;
 const total = Math.max(1, d.timeline.reduce((n, s) => n + s.end - s.start + 1, 0));
 for (const s of d.timeline) {
   const seg = el('div', {className: 'seg ' + s.phase, title: `${s.phase}: steps ${s.start}-${s.end}`}, s.phase);
