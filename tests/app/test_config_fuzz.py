@@ -1,5 +1,7 @@
 """Random mutations of the shipped YAML never give a traceback, an exit code other than 0 or 2, or a stray write.
 
+Exit 2 prints one ``esk: …`` line per problem.
+
 Each case takes a shipped config file, applies one to three mutations (lines deleted, duplicated, swapped or
 re-indented; values replaced by hostile tokens; hostile lines inserted: package headers, callbacks,
 ``_target_``, aliases, interpolations; raw bytes), installs it as ``<group>/fuzz.yaml`` of a user config dir
@@ -137,8 +139,8 @@ def check_case(esk, verb: str, source: str, data: bytes, outcomes: Counter[int])
         case = f"{verb} {source} -> exit {code}: {err[-400:]!r}\n--- file:\n{data[:2000]!r}"
         assert code in (0, 2), case
         assert "Traceback" not in err + out and "internal error" not in err, case
-        if code == 2:
-            assert err.count("\n") == 1, case
+        if code == 2:  # one line per problem, each naming its key or file
+            assert err.endswith("\n") and all(line.startswith("esk: ") for line in err.splitlines()), case
         stray = {p for p in files_under(tmp_path) - before if not p.startswith("work/run")}
         assert stray == set(), f"{case}\nwrote outside the run dir: {sorted(stray)}"
 
