@@ -77,6 +77,16 @@ class ActRequest:
     horizon: int
     world: Any = None
     plan: tuple[Subgoal, ...] = ()
+    #: Position of the active subgoal in ``plan`` (-1 when unknown) and chunks already spent on it.
+    subgoal_index: int = -1
+    chunks_on_subgoal: int = 0
+    #: The env's action shape and bounds (a learned actor clips to them; ``R_act`` checks them anyway).
+    action_spec: ActionSpec | None = None
+    #: The task's name: what tells apart tasks whose subgoal texts are the same.
+    task: str = ""
+    #: Plan name -> the observation keys holding that entity's readings (``brick`` -> ``brick/position``, …);
+    #: regions carry ``<name>/center`` and ``<name>/half``.
+    entities: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,7 @@ class ManipulationEnv:
     """A dm_control manipulation task behind the loop's ``EnvAdapter`` protocol."""
 
     def __init__(self, spec: TaskSpec, *, vision: bool = False, image_size: int = 84, render_quality: str = "fast",
-                 seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",), prop_features: bool = True) -> None:
+                 seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",), prop_features: bool | None = None) -> None:
         self.spec = spec
         self.task_name = spec.name
         self.instruction = spec.instruction
@@ -68,7 +68,9 @@ class ManipulationEnv:
         self.max_steps = spec.max_steps
         self.vision, self.image_size, self.cameras = vision, int(image_size), tuple(cameras)
         self.seed_offset = int(seed_offset)
-        settings = observation_settings(prop_features)
+        #: Object and region poses are features; a vision observation (``prop_features`` unset) carries neither.
+        self.prop_features = (not vision) if prop_features is None else bool(prop_features)
+        settings = observation_settings(self.prop_features)
         if spec.builtin is not None:
             self._binding = build_builtin(spec.builtin, settings)
         else:
@@ -84,7 +86,7 @@ class ManipulationEnv:
         self.action_spec = _action_spec(self._env.action_spec())
         self._robot = self._robot_model()
         self._steps, self._episode, self._broken = 0, 0, False
-        self._obs: dict[str, np.ndarray] = {}
+        self._readers: list[tuple[str, Any]] = []
         self._initial: dict[str, Body] = {}
         self._latched: set[tuple[str, str, str]] = set()
 
@@ -106,16 +108,47 @@ class ManipulationEnv:
     def reset(self, seed: int) -> None:
         """Start an episode deterministically from ``seed`` (reusing the compiled model)."""
         self._env.random_state.seed((int(seed) + self.seed_offset) % 2**32)
-        timestep = self._env.reset()
-        self._obs = timestep.observation
+        self._env.reset()
+        self._readers = self._sensor_readers()
         self._steps, self._broken = 0, False
         self._episode += 1
         self._initial = self._snap.bodies(self.physics)
         self._latched = set()
 
+    def sensors(self) -> dict[str, str]:
+        """Entity name -> the prefix its sensors are keyed by in :meth:`observe` (``brick`` -> ``brick/``).
+
+        dm_control keys a prop's observables by its model name (``duplo2x4/position``); the adapter re-keys
+        them by the name the task gives the entity, so a plan's names are the observation's names.
+        """
+        return {o.name: f"{o.name}/" for o in self._binding.objects}
+
+    def _sensor_readers(self) -> list[tuple[str, Any]]:
+        """(key, reader) for every enabled feature observable, re-keyed by entity name, bound to the physics now."""
+        rename = {str(o.body.full_identifier): f"{o.name}/" for o in self._binding.objects}
+        readers = []
+        for key, observable in self._env.task.observables.items():
+            if not observable.enabled or key in self.cameras:
+                continue
+            for old, new in rename.items():
+                if key.startswith(old):
+                    key = new + key[len(old):]
+                    break
+            readers.append((key, observable.observation_callable(self.physics, self._env.random_state)))
+        return readers
+
     def observe(self) -> dict[str, np.ndarray]:
-        """Feature observations (copies), plus ``uint8`` camera images when built with ``vision=True``."""
-        obs = {key: np.array(value) for key, value in self._obs.items()}
+        """The sensors read from the physics *now* (a push between steps shows), plus region poses and images.
+
+        Region poses (``green_zone/center``, ``green_zone/half``) come with the features; regions have no
+        sensors of their own. With ``prop_features`` off (the default for ``vision=True``) the observation holds
+        no object or region pose at all: proprioception and camera images only.
+        """
+        obs = {key: np.array(read(), dtype=float) for key, read in self._readers}
+        if self.prop_features:
+            for name, region in self._binding.regions(self.physics).items():
+                obs[f"{name}/center"] = np.array(region.center, dtype=float)
+                obs[f"{name}/half"] = np.array(region.half, dtype=float)
         if self.vision:
             for camera in self.cameras:
                 obs[camera] = self.physics.render(self.image_size, self.image_size, camera_id=camera)
@@ -126,14 +159,13 @@ class ManipulationEnv:
         if self._broken:
             raise InfraFailure("physics_diverged", "the simulation diverged earlier; reset first", step=self._steps)
         try:
-            timestep = self._env.step(action)
+            self._env.step(action)
         except control.PhysicsError as e:
             self._broken = True
             raise InfraFailure("physics_diverged", str(e), step=self._steps, task=self.task_name) from e
         self._steps += 1
         self._check_state()
         self._binding.after_step(self.physics, self._steps)
-        self._obs = timestep.observation
         if self._visited:
             self._update_latches()
 
@@ -227,11 +259,11 @@ def _action_spec(spec: Any) -> ActionSpec:
 
 def make_env(task: TaskSpec | Mapping[str, Any] | str, *, vision: bool = False, image_size: int = 84,
              render_quality: str = "fast", seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",),
-             prop_features: bool = True) -> ManipulationEnv:
+             prop_features: bool | None = None) -> ManipulationEnv:
     """Build the adapter for ``task``: a :class:`TaskSpec`, a task config mapping, or a name in ``conf/task``.
 
     ``vision`` adds ``uint8`` images (``image_size`` square) for ``cameras``; ``render_quality="fast"`` turns
-    shadows, reflections and multisampling off; ``prop_features=False`` drops prop poses from the features.
+    shadows, reflections and multisampling off; ``prop_features=False`` drops prop and region poses from the features (the default when ``vision``).
     """
     if isinstance(task, str):
         spec = load_task(task)

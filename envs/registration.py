@@ -18,7 +18,7 @@ class DmControlParams(BaseModel):
     image_size: PositiveInt = 84
     render_quality: Literal["fast", "default"] = Field("fast", description="fast: no shadows, reflections or multisampling")
     cameras: list[str] = ["front_close"]
-    prop_features: bool = Field(True, description="include prop poses in the feature observations")
+    prop_features: bool | None = Field(None, description="include object and region poses in the observations (null: unless vision)")
 
 
 @ENVS.register("dm_control", params=DmControlParams, validate_task=validate_task, perturbations=("drop_held", "push", "diverge"), default_world=True)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from engine.components import ActiveSubgoal, ActRequest, Observation
+from collections.abc import Iterable, Mapping
+
+from engine.components import ActiveSubgoal, ActRequest, Observation, Subgoal
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
 from engine.skill_context import SkillContext
@@ -24,6 +26,17 @@ def execute_chunk(ctx: SkillContext) -> None:
         horizon=horizon,
         world=ctx.env.world() if getattr(ctx.actor, "needs_world", False) else None,
         plan=tuple(plan.subgoals) if plan is not None else (),
+        subgoal_index=active.index,
+        chunks_on_subgoal=ctx.chunks_on_subgoal,
+        action_spec=ctx.env.action_spec,
+        task=ctx.env.task_name,
+        entities=entity_keys(obs.data, plan.subgoals if plan is not None else (active.subgoal,)),
     )
     actions = ctx.actor.act(request)
     ctx.write("execution_report", ctx.act(actions))
+
+
+def entity_keys(observation: Mapping[str, object], subgoals: Iterable[Subgoal]) -> dict[str, tuple[str, ...]]:
+    """Every name the subgoals mention -> the observation keys holding its readings (sensors are keyed by name)."""
+    names = {arg for s in subgoals for arg in s.args}
+    return {name: tuple(sorted(k for k in observation if k.startswith(f"{name}/"))) for name in sorted(names)}

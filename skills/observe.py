@@ -20,14 +20,20 @@ def capture_observation(ctx: SkillContext) -> None:
 
 @SKILLS.register("ground_objects")
 def ground_objects(ctx: SkillContext) -> None:
-    """Bind every name the plan template mentions to a scene entity; fail on names the scene lacks."""
+    """Bind every name the plan template mentions to a scene entity and to the sensor keys that report it.
+
+    The value is ``{name: {"kind": kind, "sensors": [observation keys]}}``: ``brick`` →
+    ``brick/position``, ``brick/orientation``…; a region → ``green_zone/center``, ``green_zone/half``. A vision
+    observation binds no pose key (the entity must be found in pixels). Names the scene lacks fail.
+    """
     entities = ctx.env.entities()
-    names: dict[str, str] = {}
+    obs: Observation = ctx.read("observation")
+    names: dict[str, dict[str, Any]] = {}
     missing = []
     for text in ctx.env.plan_template:
         for arg in Subgoal.parse(text).args:
             if arg in entities:
-                names[arg] = entities[arg]
+                names[arg] = {"kind": entities[arg], "sensors": sorted(k for k in obs.data if k.startswith(f"{arg}/"))}
             elif arg not in ctx.params.get("allow_unbound", ()):
                 missing.append(arg)
     if missing:
@@ -39,7 +45,7 @@ def ground_objects(ctx: SkillContext) -> None:
 def update_world_state(ctx: SkillContext) -> None:
     """Summarize the grounded entities' observed features; remember what was first seen (for memory tasks)."""
     obs: Observation = ctx.read("observation")
-    grounding: dict[str, str] = ctx.read("grounding")
+    grounding: dict[str, dict[str, Any]] = ctx.read("grounding")
     previous: dict[str, Any] | None = ctx.read("world_state")
     now = {name: _features_of(obs, name) for name in grounding}
     first = dict(previous["first_seen"]) if previous else {}

@@ -4,4 +4,4 @@ vision: false         # add camera images (front_close) to observations
 image_size: 84
 render_quality: fast  # fast: no shadows, reflections or multisampling (~10x cheaper); default: dm_control's
 cameras: [front_close]
-prop_features: true
+prop_features: null   # object and region poses in the observations; null: true for features, false with vision
