@@ -1,0 +1,10 @@
+# `esk dataset build RUN_DIR... out=DIR`: recorded runs (esk collect) -> a LeRobotDataset v3.0 directory.
+runs: []             # run or sweep dirs (positional arguments land here)
+out: null            # the dataset directory
+fps: 25              # control rate of the dm_control manipulation tasks (0.04 s a step)
+language: false      # lerobot's language_persistent column (subtask + plan rows); lerobot 0.4.x cannot read it
+codec: libx264       # camera videos: libx264 | mpeg4 | libsvtav1
+data_file_mb: 100    # roll data/*.parquet files over at this size
+progress: null       # rich progress bars; false: none
+hydra:
+  job: {name: esk-dataset, chdir: false}

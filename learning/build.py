@@ -1,0 +1,262 @@
+"""``esk dataset build RUN_DIR... out=DIR``: recorded runs (``esk collect``) → a LeRobotDataset v3.0.
+
+A RUN_DIR may be a sweep dir: every ``recordings/`` folder below it is read. Episodes keep their outcome
+(``success``, ``recovered``, ``recoveries``, ``seed``, ``task_name`` in the episodes table), failed ones included,
+so users filter. ``language=true`` adds lerobot's ``language_persistent`` column (rows of style ``subtask`` and
+``plan`` with the time each became active); lerobot 0.4.x refuses that dtype, so it is off by default. Videos are
+the slow part: a rerun after a kill keeps the ones already encoded. Progress is shown with rich.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from omegaconf import DictConfig, OmegaConf
+
+from engine import ConfigError
+from engine.cli import CONFIG
+from learning import lerobot as lr
+from learning.record import load_recording
+
+BUILD_CONFIG = {**CONFIG, "config_name": "dataset"}
+
+
+def find_recordings(runs: list[str]) -> list[Path]:
+    """Every ``recordings/episode_*.npz`` under the run (or sweep) dirs, in a stable order."""
+    out: list[Path] = []
+    for run in runs:
+        root = Path(run)
+        if not root.is_dir():
+            raise ConfigError("runs", f"no such run dir: {run}", hint="pass run dirs written by `esk collect`")
+        found = sorted(root.rglob("recordings/episode_*.npz"))
+        if not found:
+            raise ConfigError(str(root), "recordings: none found (was it written by `esk collect`?)", hint="run `esk collect` first")
+        out.extend(found)
+    return out
+
+
+def _load(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    try:
+        return load_recording(path)
+    except (OSError, ValueError, KeyError, EOFError) as e:
+        raise ConfigError(str(path), f"recording: unreadable ({str(e).splitlines()[0][:100]})", hint="delete it and collect that episode again") from None
+
+
+def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
+    """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered)."""
+    meta, arrays = _load(path)
+    requests = meta.get("requests")
+    if requests is None:
+        raise ConfigError(str(path), "meta.requests: missing")
+    for key in ("frame/action", "frame/request"):
+        if key not in arrays:
+            raise ConfigError(str(path), f"{key}: missing")
+    which = arrays["frame/request"]
+    n = len(which)
+    if n and (which.min() < 0 or which.max() >= len(requests)):
+        raise ConfigError(str(path), "frame/request: refers to a request the recording lacks")
+    columns: dict[str, np.ndarray] = {"action": arrays["frame/action"].astype(np.float32)}
+    images: dict[str, np.ndarray] = {}
+    for key, value in arrays.items():
+        if not key.startswith("frame/obs/"):
+            continue
+        name = key[len("frame/obs/"):]
+        if value.dtype == np.uint8 and value.ndim == 4:
+            images[lr.IMAGE_PREFIX + name] = value
+        else:
+            columns[lr.FEATURE_PREFIX + name] = value.reshape(n, -1).astype(np.float32)
+    req = [requests[i] for i in which]
+    segment = np.zeros(n, dtype=np.int64)
+    for t in range(1, n):
+        same = req[t]["subgoal_index"] == req[t - 1]["subgoal_index"] and req[t]["subgoal"] == req[t - 1]["subgoal"]
+        segment[t] = segment[t - 1] + (0 if same else 1)
+    first = np.ones(n, dtype=bool)
+    first[1:] = which[1:] != which[:-1]
+    columns["request.live"] = first  # this frame's observation is the live request's own
+    columns["request.subgoal_index"] = np.array([r["subgoal_index"] for r in req], dtype=np.int64)
+    columns["request.chunks_on_subgoal"] = np.array([r["chunks_on_subgoal"] for r in req], dtype=np.int64)
+    columns["request.horizon"] = np.array([r["horizon"] for r in req], dtype=np.int64)
+    columns["subgoal.segment"] = segment
+    tasks = [r["subgoal"] if r["subgoal"] is not None else r["instruction"] for r in req]
+    strings = {"request.instruction": [r["instruction"] for r in req], "request.task": [r["task"] for r in req],
+               "request.plan": [json.dumps(r["plan"]) for r in req], "request.entities": [json.dumps(r["entities"], sort_keys=True) for r in req]}
+    rows = None
+    if language:
+        rows = []
+        for t in range(n):
+            if t == 0 or req[t]["plan"] != req[t - 1]["plan"]:
+                rows.append({"role": "assistant", "content": "; ".join(req[t]["plan"]), "style": "plan", "timestamp": t / fps, "camera": None, "tool_calls": None})
+            if t == 0 or segment[t] != segment[t - 1]:
+                rows.append({"role": "assistant", "content": tasks[t], "style": "subtask", "timestamp": t / fps, "camera": None, "tool_calls": None})
+    info = {k: v for k, v in meta.items() if k != "requests"}
+    info["source"] = str(path)
+    return lr.Episode(columns=columns, images=images, meta=info, tasks=tasks, strings=strings, language=rows)
+
+
+def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = False, codec: str = "libx264", data_file_mb: int = 100,
+          progress: bool | None = None, log: Any = print) -> dict[str, Any]:
+    """Write the dataset; return its info.json."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    t0 = time.perf_counter()
+    paths = find_recordings(runs)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("meta", "data"):  # rewritten from the recordings every time; videos are kept (resume)
+        shutil.rmtree(out / stale, ignore_errors=True)
+    episodes: list[lr.Episode] = []
+    columns = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), disable=progress is False)
+    with columns as bar:
+        job = bar.add_task("read recordings", total=len(paths))
+        for p in paths:
+            episodes.append(episode_from_recording(p, fps, language))
+            bar.advance(job)
+    dims: dict[str, int] = {}
+    for ep in episodes:
+        for key, value in ep.columns.items():
+            if value.ndim == 2:
+                d = dims.setdefault(key, value.shape[1])
+                if d != value.shape[1]:
+                    raise ConfigError(ep.meta["source"], f"{key}: {value.shape[1]} values per frame, other episodes have {d}",
+                                      hint="build datasets from runs of the same env and robot")
+    action_spec = episodes[0].meta.get("action_spec") if episodes else None
+    for ep in episodes:
+        if ep.meta.get("action_spec", {}).get("shape") != (action_spec or {}).get("shape"):
+            raise ConfigError(ep.meta["source"], "action_spec.shape: differs from the first episode's", hint="one dataset holds one robot's actions")
+    # observation.state: proprioception = the features every episode has that belong to no entity the plans name
+    entity_keys = {lr.FEATURE_PREFIX + k for ep in episodes for js in set(ep.strings["request.entities"]) for keys in json.loads(js).values() for k in keys}
+    common = set.intersection(*({k for k in ep.columns if k.startswith(lr.FEATURE_PREFIX)} for ep in episodes)) if episodes else set()
+    state_keys = sorted(common - entity_keys)
+    for ep in episodes:
+        ep.columns["observation.state"] = np.concatenate([ep.columns[k] for k in state_keys], axis=1) if state_keys else np.zeros((ep.length, 0), np.float32)
+    dims["observation.state"] = sum(dims[k] for k in state_keys)
+    float_keys = ["observation.state", *sorted(k for k in dims if k.startswith(lr.FEATURE_PREFIX)), "action"]
+    names = {"observation.state": [f"{k[len(lr.FEATURE_PREFIX):]}[{i}]" for k in state_keys for i in range(dims[k])],
+             "action": list((action_spec or {}).get("names") or [f"a{i}" for i in range(dims.get("action", 0))])}
+    task_list: list[str] = []
+    for ep in episodes:
+        for t in ep.tasks:
+            if t not in task_list:
+                task_list.append(t)
+    task_ids = {t: i for i, t in enumerate(task_list)}
+    cameras = {k: tuple(v.shape[1:]) for ep in episodes for k, v in ep.images.items()}
+    # data files (≤ data_file_mb each) and videos (one file per episode, kept across reruns)
+    ep_rows: list[dict[str, Any]] = []
+    stats_parts: dict[str, list[dict[str, Any]]] = {k: [] for k in [*float_keys, *cameras]}
+    file_index, tables, size, start = 0, [], 0, 0
+    with columns as bar:
+        job = bar.add_task("write frames" + (" and videos" if cameras else ""), total=len(episodes))
+        for i, ep in enumerate(episodes):
+            table = lr.frame_table(ep, i, start, task_ids, fps, float_keys, dims, language)
+            if tables and size + table.nbytes > data_file_mb * 2**20:
+                _write_data(out, file_index, tables)
+                file_index, tables, size = file_index + 1, [], 0
+            tables.append(table)
+            size += table.nbytes
+            row: dict[str, Any] = {"episode_index": i, "tasks": list(dict.fromkeys(ep.tasks)), "length": ep.length,
+                                   "data/chunk_index": file_index // lr.CHUNKS_SIZE, "data/file_index": file_index % lr.CHUNKS_SIZE,
+                                   "dataset_from_index": start, "dataset_to_index": start + ep.length,
+                                   "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0}
+            for cam, frames in ep.images.items():
+                rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
+                if not (out / rel).is_file():
+                    lr.write_video(out / rel, frames, fps, codec)
+                row.update({f"videos/{cam}/chunk_index": i // lr.CHUNKS_SIZE, f"videos/{cam}/file_index": i % lr.CHUNKS_SIZE,
+                            f"videos/{cam}/from_timestamp": 0.0, f"videos/{cam}/to_timestamp": ep.length / fps})
+                stats_parts[cam].append(lr.stats_of(frames[:: max(1, len(frames) // 10)]))
+            for key in float_keys:
+                if key in ep.columns:
+                    s = lr.stats_of(ep.columns[key])
+                    stats_parts[key].append(s)
+                    for stat, value in s.items():
+                        row[f"stats/{key}/{stat}"] = value
+            m = ep.meta
+            row.update({"task_name": m.get("task", ""), "seed": int(m.get("seed", -1)), "success": bool(m.get("success", False)),
+                        "recoveries": int(m.get("recoveries", 0)), "recovered": bool(m.get("success")) and int(m.get("recoveries", 0)) > 0,
+                        "agent_failures": int(m.get("agent_failures", 0)), "infra_failures": int(m.get("infra_failures", 0)), "source": m["source"]})
+            ep_rows.append(row)
+            start += ep.length
+            bar.advance(job)
+        if tables:
+            _write_data(out, file_index, tables)
+    stats = {k: lr.merge_stats(v) for k, v in stats_parts.items() if v}
+    (out / "meta").mkdir(parents=True, exist_ok=True)
+    _write_json(out / "meta" / "stats.json", stats)
+    lr.write_tasks(out / "meta" / "tasks.parquet", task_list)
+    ep_table = pa.Table.from_pylist(ep_rows)
+    ep_path = out / lr.EPISODES_PATH.format(chunk_index=0, file_index=0)
+    ep_path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(ep_table, ep_path)
+    info = {
+        "codebase_version": lr.CODEBASE_VERSION, "robot_type": "jaco", "fps": fps,
+        "total_episodes": len(episodes), "total_frames": start, "total_tasks": len(task_list),
+        "chunks_size": lr.CHUNKS_SIZE, "data_files_size_in_mb": data_file_mb, "video_files_size_in_mb": 500,
+        "splits": {"train": f"0:{len(episodes)}"}, "data_path": lr.DATA_PATH, "video_path": lr.VIDEO_PATH if cameras else None,
+        "features": lr.feature_info(float_keys, dims, names, cameras, fps, codec, language),
+        "embodiedskills": {"state_keys": [k[len(lr.FEATURE_PREFIX):] for k in state_keys], "action_spec": action_spec,
+                           "language": language, "built_s": round(time.perf_counter() - t0, 2), "runs": [str(r) for r in runs]},
+    }
+    _write_json(out / "meta" / "info.json", info)  # last: a dataset without info.json is incomplete
+    log(f"wrote {len(episodes)} episodes, {start} frames, {len(task_list)} tasks → {out} ({_du(out) / 2**20:.1f} MiB, {time.perf_counter() - t0:.1f}s)")
+    return info
+
+
+def _write_data(out: Path, file_index: int, tables: list[pa.Table]) -> None:
+    path = out / lr.DATA_PATH.format(chunk_index=file_index // lr.CHUNKS_SIZE, file_index=file_index % lr.CHUNKS_SIZE)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(pa.concat_tables(tables, promote_options="default"), tmp)
+    os.replace(tmp, path)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _du(root: Path) -> int:
+    return sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+
+
+@hydra.main(**BUILD_CONFIG)
+def build_app(cfg: DictConfig) -> None:
+    """``esk dataset build``."""
+    c = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(c, dict)
+    if not c.get("runs"):
+        raise ConfigError("runs", "no run dirs given", hint="esk dataset build RUN_DIR... out=DIR")
+    if not c.get("out"):
+        raise ConfigError("out", "no output dir given", hint="esk dataset build RUN_DIR... out=DIR")
+    build([str(r) for r in c["runs"]], c["out"], fps=int(c["fps"]), language=bool(c["language"]), codec=str(c["codec"]),
+          data_file_mb=int(c["data_file_mb"]), progress=c.get("progress"))
+
+
+def main() -> None:
+    """``esk dataset build RUN_DIR... key=value...``: positional run dirs become ``runs=[...]``."""
+    from engine.hydra_errors import EXIT_CONFIG, die
+
+    prog, *args = sys.argv
+    flags = [a for a in args if a.startswith("-")]
+    words = [a for a in args if not a.startswith("-")]
+    if not words or words[0] != "build":
+        if "--help" in flags or "-h" in flags:
+            sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true] [fps=25] [codec=libx264]\n")
+            sys.exit(0)
+        die(EXIT_CONFIG, "esk: config error: dataset: expected a subcommand; usage: esk dataset build RUN_DIR... out=DIR")
+    runs = [w for w in words[1:] if "=" not in w]
+    overrides = [w for w in words[1:] if "=" in w]
+    if runs:
+        overrides.append("runs=[" + ",".join(json.dumps(r) for r in runs) + "]")
+    sys.argv = [prog, *flags, "hydra.run.dir=.", "hydra.output_subdir=null", "hydra/job_logging=none", "hydra/hydra_logging=none", *overrides]
+    build_app()

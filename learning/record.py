@@ -1,0 +1,158 @@
+"""Record what the actor was given and what the env executed, as the loop runs (``esk collect``).
+
+:class:`RecordingActor` wraps any actor and keeps every live :class:`~engine.components.ActRequest` (all
+fields but the privileged ``world``) with the chunk it answered. :class:`RecordingEnv` wraps the env and keeps
+one *frame* per executed control step: the observation before the action and the action. A frame's
+request fields are those of the request whose chunk it executes; the first frame of a chunk holds that very
+request's observation, the others the sensors read just before their step. Nothing is re-derived from
+privileged state.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The request fields a frame carries (everything an actor sees except the observation and ``world``).
+REQUEST_FIELDS = ("instruction", "subgoal", "subgoal_index", "chunks_on_subgoal", "horizon", "task", "plan", "entities")
+
+
+def request_record(request: Any) -> dict[str, Any]:
+    """An ``ActRequest``'s plain fields as JSON-ready values (``world`` is dropped: it is privileged)."""
+    sub = request.subgoal
+    return {
+        "instruction": request.instruction,
+        "subgoal": sub.text if sub is not None else None,
+        "subgoal_index": int(getattr(request, "subgoal_index", -1)),
+        "chunks_on_subgoal": int(getattr(request, "chunks_on_subgoal", 0)),
+        "horizon": int(request.horizon),
+        "task": str(getattr(request, "task", "")),
+        "plan": [s.text for s in request.plan],
+        "entities": {k: list(v) for k, v in dict(getattr(request, "entities", {}) or {}).items()},
+    }
+
+
+@dataclass
+class EpisodeRecording:
+    """The live requests and executed frames of one episode."""
+
+    requests: list[dict[str, Any]] = field(default_factory=list)
+    request_obs: list[dict[str, np.ndarray]] = field(default_factory=list)
+    request_steps: list[int] = field(default_factory=list)
+    chunks: list[np.ndarray] = field(default_factory=list)
+    frame_obs: list[dict[str, np.ndarray]] = field(default_factory=list)
+    frame_actions: list[np.ndarray] = field(default_factory=list)
+    frame_steps: list[int] = field(default_factory=list)
+    frame_request: list[int] = field(default_factory=list)
+    _fresh: bool = False  # the next step is the first of the latest request's chunk
+
+    def save(self, path: Path, meta: Mapping[str, Any]) -> None:
+        """Write ``path`` (``.npz``) atomically: arrays by name plus one JSON string of metadata."""
+        arrays: dict[str, np.ndarray] = {
+            "frame/action": np.asarray(self.frame_actions, dtype=np.float32).reshape(len(self.frame_actions), -1),
+            "frame/step": np.asarray(self.frame_steps, dtype=np.int64),
+            "frame/request": np.asarray(self.frame_request, dtype=np.int64),
+            "request/step": np.asarray(self.request_steps, dtype=np.int64),
+        }
+        for prefix, rows in (("frame/obs/", self.frame_obs), ("request/obs/", self.request_obs)):
+            for key in sorted(rows[0]) if rows else ():
+                arrays[prefix + key] = np.stack([np.asarray(r[key]) for r in rows])
+        for i, chunk in enumerate(self.chunks):
+            arrays[f"request/chunk/{i}"] = np.asarray(chunk)
+        info = {**meta, "requests": self.requests}
+        arrays["meta"] = np.array(json.dumps(info))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+
+
+class Recorder:
+    """One recording per episode; the wrappers below fill the current one."""
+
+    def __init__(self) -> None:
+        self.episode = EpisodeRecording()
+
+    def start(self) -> None:
+        """Begin a new episode's recording."""
+        self.episode = EpisodeRecording()
+
+
+def _actions_of(reply: Any) -> Any:
+    return getattr(reply, "actions", reply)  # an actor may answer an ActReply(actions, request_id)
+
+
+class RecordingActor:
+    """An actor wrapper that records each live request and the chunk returned for it."""
+
+    def __init__(self, inner: Any, recorder: Recorder, env: Any) -> None:
+        self.inner, self._rec, self._env = inner, recorder, env
+        self.needs_world = bool(getattr(inner, "needs_world", False))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def act(self, request: Any) -> Any:
+        """Record ``request``, ask the wrapped actor, record its chunk."""
+        ep = self._rec.episode
+        ep.requests.append(request_record(request))
+        ep.request_obs.append({k: np.array(v, copy=True) for k, v in request.observation.items()})
+        ep.request_steps.append(int(self._env.steps))
+        reply = self.inner.act(request)
+        ep.chunks.append(np.array(_actions_of(reply), dtype=np.float32))
+        ep._fresh = True
+        return reply
+
+    def available(self) -> bool:
+        """As the wrapped actor."""
+        return bool(self.inner.available())
+
+
+class RecordingEnv:
+    """An env wrapper that records one frame (observation before the action, the action) per executed step."""
+
+    def __init__(self, inner: Any, recorder: Recorder) -> None:
+        self.inner, self._rec = inner, recorder
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    @property
+    def steps(self) -> int:
+        """As the wrapped env."""
+        return self.inner.steps
+
+    def reset(self, seed: int) -> None:
+        """Reset the wrapped env and start a new recording."""
+        self._rec.start()
+        self.inner.reset(seed)
+
+    def step(self, action: np.ndarray) -> None:
+        """Record the frame, then step the wrapped env."""
+        ep = self._rec.episode
+        if not ep.requests:  # a step no request asked for (never in the loop): not a sample
+            self.inner.step(action)
+            return
+        r = len(ep.requests) - 1
+        obs = ep.request_obs[r] if ep._fresh else {k: np.array(v, copy=True) for k, v in self.inner.observe().items()}
+        ep._fresh = False
+        ep.frame_obs.append(obs)
+        ep.frame_actions.append(np.array(action, dtype=np.float32))
+        ep.frame_steps.append(int(self.inner.steps))
+        ep.frame_request.append(r)
+        self.inner.step(action)
+
+
+def load_recording(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read a recording back: (metadata with the request list, arrays by name)."""
+    with np.load(Path(path), allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("meta")))
+    return meta, arrays
