@@ -26,4 +26,4 @@ def make_learned(params: LearnedParams, env: Any) -> Any:
     """The learned actor: no privileged state (``needs_world`` is false)."""
     from learning.actor import LearnedActor
 
-    return LearnedActor.load(params.checkpoint, horizon=params.horizon, threads=params.threads)
+    return LearnedActor.load(params.checkpoint, horizon=params.horizon, threads=params.threads, env=env)

@@ -1,0 +1,94 @@
+"""The learned actor: a checkpoint of ``esk train`` behind the Actor protocol, with no privileged state.
+
+It reads only the request: observation, subgoal text, index and chunks spent, task name and plan; it never
+asks for ``world`` (``needs_world`` is false). Its chunks are clipped to the request's action bounds and then
+pass ``R_act`` like any other actor's.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from engine import ConfigError, InfraFailure
+
+
+class LearnedActor:
+    """``act(request) -> (H, D)`` from a features-actor checkpoint."""
+
+    needs_world = False
+
+    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int) -> None:
+        from learning import features as F
+
+        self.net, self.config, self.norm = net, config, norm
+        self.horizon = min(int(horizon), int(config["chunk"]))
+        self.vocab = F.Vocab(config["vocab"][2:])
+        self.state_keys = list(config["state_keys"])
+        self.seconds: list[float] = []
+
+    @classmethod
+    def load(cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None) -> LearnedActor:
+        """Load a checkpoint dir; a pickle, a torn pair or an action spec unlike ``env``'s is a one-line ConfigError."""
+        import torch
+
+        from learning import checkpoint as ck
+        from learning.model import ActorNet
+
+        tensors, config = ck.load(path)
+        if config.get("format") != "embodiedskills.learned_actor":
+            raise ConfigError(str(Path(path) / ck.CONFIG), f"format: {config.get('format')!r} is not a learned-actor checkpoint")
+        if env is not None and config.get("action_spec"):
+            want, have = list(config["action_spec"]["shape"]), list(env.action_spec.shape)
+            if want != have:
+                raise ConfigError(str(Path(path) / ck.CONFIG), f"action_spec.shape: the checkpoint acts in {want}, the env in {have}",
+                                  hint="deploy it on the env it was trained on")
+        torch.set_num_threads(int(threads))
+        net = ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], hidden=config["hidden"],
+                       layers=config["layers"], text_dim=config["text_dim"])
+        try:
+            net.load_state_dict({k[len("net."):]: v for k, v in tensors.items() if k.startswith("net.")})
+        except RuntimeError as e:
+            raise ConfigError(str(Path(path) / ck.MODEL), f"weights: do not fit the model in config.json ({str(e).splitlines()[0][:100]})") from None
+        net.eval()
+        norm = {k[len("norm."):]: v.numpy() for k, v in tensors.items() if k.startswith("norm.")}
+        return cls(net, config, norm, horizon)
+
+    def available(self) -> bool:
+        """Weights are loaded."""
+        return True
+
+    def features(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The model inputs for one request (the training code path, with a batch of one)."""
+        from learning import features as F
+
+        text = request.subgoal.text if request.subgoal is not None else request.instruction
+        plan = [s.text for s in request.plan]
+        obj, target = F.roles(text if request.subgoal is not None else None, plan, request.subgoal_index)
+        obs = {k: np.asarray(v)[None] for k, v in request.observation.items() if not (np.asarray(v).dtype == np.uint8 and np.asarray(v).ndim == 3)}
+        try:
+            x = F.encode(obs, self.state_keys, obj, target, np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal]))
+        except KeyError as e:
+            raise InfraFailure("actor_unavailable", f"learned actor: {e}") from None
+        x = (x - self.norm["f_mean"]) / self.norm["f_std"]
+        return x.astype(np.float32), self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None]
+
+    def act(self, request: Any) -> np.ndarray:
+        """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
+        import torch
+
+        t0 = time.perf_counter()
+        x, sub, task = self.features(request)
+        with torch.no_grad():
+            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
+        actions = y * self.norm["a_std"] + self.norm["a_mean"]
+        h = max(1, min(int(request.horizon or self.horizon), actions.shape[0]))
+        actions = actions[:h].astype(np.float64)
+        spec = request.action_spec
+        if spec is not None:
+            actions = np.clip(actions, spec.minimum, spec.maximum)
+        self.seconds.append(time.perf_counter() - t0)
+        return actions

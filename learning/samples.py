@@ -1,0 +1,83 @@
+"""Training samples from a dataset: each frame's request → features, and its chunk label cut at the subgoal boundary.
+
+A frame's request is rebuilt from its own columns (``observation.features.*``, the task string = subgoal text,
+``request.*``), never from privileged state, and turned into numbers by :mod:`learning.features` — the code
+the deployed actor runs on a live request.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from learning import features as F
+from learning.lerobot import FEATURE_PREFIX, LeRobotDataset
+
+
+@dataclass
+class Samples:
+    """Arrays over frames (one row per frame)."""
+
+    feats: np.ndarray  # (N, F) float32
+    subgoal_ids: np.ndarray  # (N, MAX_WORDS) int64
+    task_ids: np.ndarray  # (N, MAX_WORDS) int64
+    actions: np.ndarray  # (N, D) float32
+    segment_end: np.ndarray  # (N,) exclusive end row of the frame's subgoal segment (labels stop there)
+    episode: np.ndarray  # (N,) episode index
+
+
+def segment_ends(episode: np.ndarray, segment: np.ndarray) -> np.ndarray:
+    """For every frame, the first row after its (episode, subgoal segment) run: chunk labels never cross it."""
+    n = len(episode)
+    end = np.empty(n, dtype=np.int64)
+    nxt = n
+    for t in range(n - 1, -1, -1):
+        if t < n - 1 and (episode[t] != episode[t + 1] or segment[t] != segment[t + 1]):
+            nxt = t + 1
+        end[t] = nxt
+    return end
+
+
+def chunk_labels(actions: np.ndarray, segment_end: np.ndarray, rows: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Labels (B, H, D) = the next ``horizon`` executed actions from each row, and a mask that is 0 past the segment's end."""
+    idx = rows[:, None] + np.arange(horizon)[None, :]
+    mask = idx < segment_end[rows][:, None]
+    return actions[np.minimum(idx, len(actions) - 1)], mask
+
+
+def request_rows(ds: LeRobotDataset) -> dict[str, Any]:
+    """Per-frame request fields as arrays/lists (the columns a sample is built from)."""
+    f = ds.frames
+    return {
+        "subgoal": [ds.tasks[i] for i in f.column("task_index").to_numpy()],
+        "subgoal_index": f.column("request.subgoal_index").to_numpy(),
+        "chunks_on_subgoal": f.column("request.chunks_on_subgoal").to_numpy(),
+        "task": f.column("request.task").to_pylist(),
+        "plan": f.column("request.plan").to_pylist(),
+    }
+
+
+def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, rows_of: np.ndarray | None = None) -> Samples:
+    """Features for every frame, computed in groups of frames that share (task, plan, subgoal)."""
+    req = request_rows(ds)
+    n = ds.frames.num_rows
+    keys = [k[len(FEATURE_PREFIX):] for k in ds.info["features"] if k.startswith(FEATURE_PREFIX)]
+    cols = {k: ds.column(FEATURE_PREFIX + k) for k in keys}
+    feats = np.zeros((n, F.feature_dim(sum(ds.info["features"][FEATURE_PREFIX + k]["shape"][0] for k in state_keys))), dtype=np.float32)
+    groups: dict[tuple[str, str, str, int], list[int]] = {}
+    for i, key in enumerate(zip(req["task"], req["plan"], req["subgoal"], req["subgoal_index"].tolist())):
+        groups.setdefault(key, []).append(i)
+    for (task, plan, subgoal, index), rows in groups.items():
+        r = np.asarray(rows)
+        obs = {k: v[r] for k, v in cols.items() if not np.isnan(v[r[0]]).any()}
+        obj, target = F.roles(subgoal, json.loads(plan), index)
+        feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r])
+    subgoal_ids = np.stack([vocab.ids(s, 8) for s in req["subgoal"]]) if n else np.zeros((0, 8), np.int64)
+    task_ids = np.stack([vocab.ids(t, 8) for t in req["task"]]) if n else np.zeros((0, 8), np.int64)
+    episode = ds.frames.column("episode_index").to_numpy()
+    segment = ds.frames.column("subgoal.segment").to_numpy()
+    actions = ds.column("action")
+    return Samples(feats, subgoal_ids, task_ids, actions, segment_ends(episode, segment), episode)

@@ -1,0 +1,236 @@
+"""``esk train learner=actor data=DIR``: train the features actor on a LeRobot dataset written by ``esk dataset build``.
+
+Seeded; a rich progress display; TensorBoard event files (``tb/``) and a PNG loss curve (``loss.png``);
+checkpoints (``checkpoint/``: model.safetensors + config.json, atomic) every ``learner.checkpoint_every``
+steps and at the end; rerun in the same dir (``hydra.run.dir=…`` or ``out=…``) to resume after a kill. The
+eval split is held out by episode. Deploy with ``esk run actor=learned actor.checkpoint=DIR/checkpoint``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from engine import ConfigError
+from engine.cli import CONFIG
+
+TRAIN_CONFIG = {**CONFIG, "config_name": "train"}
+
+
+def select_episodes(ds: Any, cfg: dict[str, Any]) -> np.ndarray:
+    """Episode indices to learn from: successes only (by default), chosen tasks, at most N per task (first by seed)."""
+    ep = ds.episodes.to_pydict()
+    keep = []
+    per_task: dict[str, int] = {}
+    order = sorted(range(len(ep["episode_index"])), key=lambda i: (ep["task_name"][i], ep["seed"][i]))
+    for i in order:
+        if cfg.get("successes_only", True) and not ep["success"][i]:
+            continue
+        if cfg.get("tasks") and ep["task_name"][i] not in cfg["tasks"]:
+            continue
+        cap = cfg.get("episodes_per_task")
+        if cap is not None and per_task.get(ep["task_name"][i], 0) >= cap:
+            continue
+        per_task[ep["task_name"][i]] = per_task.get(ep["task_name"][i], 0) + 1
+        keep.append(ep["episode_index"][i])
+    return np.array(sorted(keep), dtype=np.int64)
+
+
+def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress: bool | None = None, log: Any = print) -> dict[str, Any]:
+    """Train (or resume) into ``out``; return the final metrics."""
+    import torch
+
+    from learning import checkpoint as ck
+    from learning import features as F
+    from learning.lerobot import open_dataset
+    from learning.model import MAX_WORDS, ActorNet
+    from learning.samples import build_samples, chunk_labels
+
+    if learner.get("kind", "features") != "features":
+        raise ConfigError("learner.kind", f"unknown actor kind {learner.get('kind')!r}", hint="use features")
+    t_start = time.perf_counter()
+    torch.set_num_threads(int(learner.get("threads", 2)))
+    ds = open_dataset(data)
+    state_keys = list(ds.info.get("embodiedskills", {}).get("state_keys") or [])
+    words = {w for t in ds.tasks for w in F.words(t)} | {w for t in set(ds.frames.column("request.task").to_pylist()) for w in F.words(t)}
+    vocab = F.Vocab(sorted(words))
+    t0 = time.perf_counter()
+    s = build_samples(ds, state_keys, vocab)
+    log(f"samples: {len(s.feats)} frames, {s.feats.shape[1]} features, {len(vocab.tokens)} words ({time.perf_counter() - t0:.1f}s)")
+    chosen = select_episodes(ds, learner)
+    if len(chosen) == 0:
+        raise ConfigError("learner", "no episodes to learn from after filtering (successes_only, tasks, episodes_per_task)")
+    rng = np.random.default_rng(seed)
+    perm = rng.permutation(chosen)
+    n_eval = max(1, int(round(len(chosen) * float(learner["eval_fraction"])))) if len(chosen) > 1 else 0
+    eval_eps, train_eps = np.sort(perm[:n_eval]), np.sort(perm[n_eval:])
+    train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
+    eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
+    f_mean = s.feats[train_rows].mean(0)
+    f_std = np.maximum(s.feats[train_rows].std(0), 1e-3)
+    a_mean = s.actions[train_rows].mean(0)
+    a_std = np.maximum(s.actions[train_rows].std(0), 1e-3)
+    feats = ((s.feats - f_mean) / f_std).astype(np.float32)
+    actions = ((s.actions - a_mean) / a_std).astype(np.float32)
+    H = int(learner["chunk"])
+    D = actions.shape[1]
+    torch.manual_seed(seed)
+    net = ActorNet(feats.shape[1], len(vocab.tokens), D, H, hidden=int(learner["hidden"]), layers=int(learner["layers"]), text_dim=int(learner["text_dim"]))
+    steps = int(learner["steps"])
+    opt = torch.optim.AdamW(net.parameters(), lr=float(learner["lr"]), weight_decay=float(learner["weight_decay"]))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=float(learner["lr"]), total_steps=max(steps, 1), pct_start=0.1)
+    ckpt_dir = out / "checkpoint"
+    config = {
+        "format": "embodiedskills.learned_actor", "version": 1, "kind": "features", "chunk": H, "action_dim": D,
+        "hidden": int(learner["hidden"]), "layers": int(learner["layers"]), "text_dim": int(learner["text_dim"]), "max_words": MAX_WORDS,
+        "state_keys": state_keys, "vocab": vocab.tokens, "feat_dim": int(feats.shape[1]),
+        "action_spec": ds.info.get("embodiedskills", {}).get("action_spec"), "dataset": str(data), "seed": seed,
+        "train_episodes": int(len(train_eps)), "eval_episodes": [int(e) for e in eval_eps], "train_frames": int(len(train_rows)),
+        "tasks": sorted(set(ds.episodes.column("task_name").to_pylist())), "learner": learner,
+    }
+    norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
+    step, history = 0, {"step": [], "train": [], "eval_step": [], "eval": []}
+    state = ck.load_train_state(ckpt_dir) if learner.get("resume", True) else None
+    if state is not None:
+        tensors, old = ck.load(ckpt_dir)
+        if old.get("feat_dim") != config["feat_dim"] or old.get("vocab") != config["vocab"] or old.get("dataset") != config["dataset"]:
+            raise ConfigError(str(ckpt_dir / ck.CONFIG), "dataset: the run dir holds a checkpoint of another dataset or model",
+                              hint="use a new out dir, or learner.resume=false to start over")
+        net.load_state_dict({k[len("net."):]: v for k, v in tensors.items() if k.startswith("net.")})
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        torch.set_rng_state(state["torch_rng"])
+        rng = np.random.default_rng(int(state["np_seed"]))
+        step = int(state["step"])
+        history = json.loads(str(state["history"]))
+        log(f"resumed at step {step} from {ckpt_dir}")
+    else:
+        rng = np.random.default_rng(seed + 1)
+    from torch.utils.tensorboard import SummaryWriter
+
+    tb = SummaryWriter(str(out / "tb"))
+    feats_t, actions_t = torch.from_numpy(feats), torch.from_numpy(actions)
+    sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
+    bs = int(learner["batch_size"])
+
+    def loss_on(rows: np.ndarray) -> torch.Tensor:
+        labels, mask = chunk_labels(actions, s.segment_end, rows, H)
+        r = torch.from_numpy(rows)
+        pred = net(feats_t[r], sub_t[r], task_t[r])
+        m = torch.from_numpy(mask).unsqueeze(-1).float()
+        return ((pred - torch.from_numpy(labels)).abs() * m).sum() / (m.sum() * D).clamp(min=1.0)
+
+    def evaluate() -> float:
+        if len(eval_rows) == 0:
+            return float("nan")
+        net.eval()
+        with torch.no_grad():
+            sub = eval_rows[:: max(1, len(eval_rows) // 4096)]
+            value = float(loss_on(sub))
+        net.train()
+        return value
+
+    def save_all() -> None:
+        tensors = {f"net.{k}": v for k, v in net.state_dict().items()}
+        tensors.update({k: torch.from_numpy(np.asarray(v, dtype=np.float32)) for k, v in norm.items()})
+        ck.save(ckpt_dir, tensors, {**config, "step": step}, {
+            "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "torch_rng": torch.get_rng_state(),
+            "np_seed": int(rng.integers(2**31)), "step": step, "history": json.dumps(history)})
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    every, ck_every = int(learner["eval_every"]), int(learner["checkpoint_every"])
+    bar = Progress(TextColumn("[bold]train[/] {task.fields[info]}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(),
+                   disable=progress is False)
+    t_loop = time.perf_counter()
+    start_step = step
+    with bar:
+        job = bar.add_task("train", total=steps, completed=step, info="")
+        running = []
+        while step < steps:
+            rows = train_rows[rng.integers(0, len(train_rows), size=bs)]
+            loss = loss_on(rows)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+            opt.step()
+            sched.step()
+            step += 1
+            running.append(loss.item())
+            if step % 50 == 0 or step == steps:
+                value = float(np.mean(running))
+                running = []
+                history["step"].append(step)
+                history["train"].append(value)
+                tb.add_scalar("loss/train", value, step)
+                tb.add_scalar("lr", sched.get_last_lr()[0], step)
+                bar.update(job, completed=step, info=f"loss {value:.4f}")
+            if step % every == 0 or step == steps:
+                value = evaluate()
+                history["eval_step"].append(step)
+                history["eval"].append(value)
+                tb.add_scalar("loss/eval", value, step)
+            if step % ck_every == 0 or step == steps:
+                save_all()
+    tb.close()
+    if start_step == steps and not (ckpt_dir / ck.MODEL).exists():
+        save_all()
+    train_s = time.perf_counter() - t_loop
+    _plot(history, out / "loss.png")
+    metrics = {"steps": step, "train_loss": history["train"][-1] if history["train"] else None,
+               "eval_loss": history["eval"][-1] if history["eval"] else None, "train_s_this_run": round(train_s, 1),
+               "steps_this_run": step - start_step, "wall_s": round(time.perf_counter() - t_start, 1), "train_frames": len(train_rows),
+               "eval_frames": len(eval_rows), "train_episodes": len(train_eps), "eval_episodes": len(eval_eps),
+               "parameters": sum(p.numel() for p in net.parameters()), "checkpoint": str(ckpt_dir)}
+    tmp = out / "metrics.json.tmp"
+    tmp.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, out / "metrics.json")
+    log(f"trained {step} steps (loss {metrics['train_loss']}, eval {metrics['eval_loss']}) in {train_s:.0f}s → {ckpt_dir}")
+    return metrics
+
+
+def _plot(history: dict[str, list[float]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(history["step"], history["train"], label="train")
+    ev = [(s, v) for s, v in zip(history["eval_step"], history["eval"]) if not math.isnan(v)]
+    if ev:
+        ax.plot(*zip(*ev), "o-", label="eval (held-out episodes)")
+    ax.set_xlabel("step")
+    ax.set_ylabel("masked L1 (normalized actions)")
+    ax.set_yscale("log")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+@hydra.main(**TRAIN_CONFIG)
+def train_app(cfg: DictConfig) -> float:
+    """``esk train``."""
+    c = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(c, dict)
+    if not c.get("data"):
+        raise ConfigError("data", "no dataset given", hint="esk train learner=actor data=DIR (a dir written by `esk dataset build`)")
+    learner = c.get("learner") or {}
+    if learner.get("name") != "actor":
+        raise ConfigError("learner.name", f"unknown learner {learner.get('name')!r}", hint="learner=actor")
+    out = Path(c.get("out") or HydraConfig.get().runtime.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "train_config.yaml").write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
+    print(f"esk train: learner {learner['name']} ({learner.get('kind')}) on {c['data']} → {out}", flush=True)
+    metrics = train(learner, str(c["data"]), out, seed=int(c.get("seed", 0)), progress=c.get("progress"), log=lambda m: print(m, flush=True))
+    return float(metrics["eval_loss"] or 0.0)
