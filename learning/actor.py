@@ -44,17 +44,29 @@ class LearnedActor:
         if env is not None and config.get("action_spec"):
             want, have = list(config["action_spec"]["shape"]), list(env.action_spec.shape)
             if want != have:
-                raise ConfigError(str(Path(path) / ck.CONFIG), f"action_spec.shape: the checkpoint acts in {want}, the env in {have}",
-                                  hint="deploy it on the env it was trained on")
+                raise ConfigError(
+                    str(Path(path) / ck.CONFIG),
+                    f"action_spec.shape: the checkpoint acts in {want}, the env in {have}",
+                    hint="deploy it on the env it was trained on",
+                )
         torch.set_num_threads(int(threads))
-        net = ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], hidden=config["hidden"],
-                       layers=config["layers"], text_dim=config["text_dim"])
+        net = ActorNet(
+            config["feat_dim"],
+            len(config["vocab"]),
+            config["action_dim"],
+            config["chunk"],
+            hidden=config["hidden"],
+            layers=config["layers"],
+            text_dim=config["text_dim"],
+        )
         try:
-            net.load_state_dict({k[len("net."):]: v for k, v in tensors.items() if k.startswith("net.")})
+            net.load_state_dict({k[len("net.") :]: v for k, v in tensors.items() if k.startswith("net.")})
         except RuntimeError as e:
-            raise ConfigError(str(Path(path) / ck.MODEL), f"weights: do not fit the model in config.json ({str(e).splitlines()[0][:100]})") from None
+            raise ConfigError(
+                str(Path(path) / ck.MODEL), f"weights: do not fit the model in config.json ({str(e).splitlines()[0][:100]})"
+            ) from None
         net.eval()
-        norm = {k[len("norm."):]: v.numpy() for k, v in tensors.items() if k.startswith("norm.")}
+        norm = {k[len("norm.") :]: v.numpy() for k, v in tensors.items() if k.startswith("norm.")}
         return cls(net, config, norm, horizon)
 
     def available(self) -> bool:
@@ -68,7 +80,11 @@ class LearnedActor:
         text = request.subgoal.text if request.subgoal is not None else request.instruction
         plan = [s.text for s in request.plan]
         obj, target = F.roles(text if request.subgoal is not None else None, plan, request.subgoal_index)
-        obs = {k: np.asarray(v)[None] for k, v in request.observation.items() if not (np.asarray(v).dtype == np.uint8 and np.asarray(v).ndim == 3)}
+        obs = {
+            k: np.asarray(v)[None]
+            for k, v in request.observation.items()
+            if not (np.asarray(v).dtype == np.uint8 and np.asarray(v).ndim == 3)
+        }
         try:
             x = F.encode(obs, self.state_keys, obj, target, np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal]))
         except KeyError as e:

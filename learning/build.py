@@ -49,7 +49,9 @@ def _load(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     try:
         return load_recording(path)
     except (OSError, ValueError, KeyError, EOFError) as e:
-        raise ConfigError(str(path), f"recording: unreadable ({str(e).splitlines()[0][:100]})", hint="delete it and collect that episode again") from None
+        raise ConfigError(
+            str(path), f"recording: unreadable ({str(e).splitlines()[0][:100]})", hint="delete it and collect that episode again"
+        ) from None
 
 
 def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
@@ -70,7 +72,7 @@ def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
     for key, value in arrays.items():
         if not key.startswith("frame/obs/"):
             continue
-        name = key[len("frame/obs/"):]
+        name = key[len("frame/obs/") :]
         if value.dtype == np.uint8 and value.ndim == 4:
             images[lr.IMAGE_PREFIX + name] = value
         else:
@@ -88,23 +90,47 @@ def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
     columns["request.horizon"] = np.array([r["horizon"] for r in req], dtype=np.int64)
     columns["subgoal.segment"] = segment
     tasks = [r["subgoal"] if r["subgoal"] is not None else r["instruction"] for r in req]
-    strings = {"request.instruction": [r["instruction"] for r in req], "request.task": [r["task"] for r in req],
-               "request.plan": [json.dumps(r["plan"]) for r in req], "request.entities": [json.dumps(r["entities"], sort_keys=True) for r in req]}
+    strings = {
+        "request.instruction": [r["instruction"] for r in req],
+        "request.task": [r["task"] for r in req],
+        "request.plan": [json.dumps(r["plan"]) for r in req],
+        "request.entities": [json.dumps(r["entities"], sort_keys=True) for r in req],
+    }
     rows = None
     if language:
         rows = []
         for t in range(n):
             if t == 0 or req[t]["plan"] != req[t - 1]["plan"]:
-                rows.append({"role": "assistant", "content": "; ".join(req[t]["plan"]), "style": "plan", "timestamp": t / fps, "camera": None, "tool_calls": None})
+                rows.append(
+                    {
+                        "role": "assistant",
+                        "content": "; ".join(req[t]["plan"]),
+                        "style": "plan",
+                        "timestamp": t / fps,
+                        "camera": None,
+                        "tool_calls": None,
+                    }
+                )
             if t == 0 or segment[t] != segment[t - 1]:
-                rows.append({"role": "assistant", "content": tasks[t], "style": "subtask", "timestamp": t / fps, "camera": None, "tool_calls": None})
+                rows.append(
+                    {"role": "assistant", "content": tasks[t], "style": "subtask", "timestamp": t / fps, "camera": None, "tool_calls": None}
+                )
     info = {k: v for k, v in meta.items() if k != "requests"}
     info["source"] = str(path)
     return lr.Episode(columns=columns, images=images, meta=info, tasks=tasks, strings=strings, language=rows)
 
 
-def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = False, codec: str = "libx264", data_file_mb: int = 100,
-          progress: bool | None = None, log: Any = print) -> dict[str, Any]:
+def build(
+    runs: list[str],
+    out: str | Path,
+    *,
+    fps: int = 25,
+    language: bool = False,
+    codec: str = "libx264",
+    data_file_mb: int = 100,
+    progress: bool | None = None,
+    log: Any = print,
+) -> dict[str, Any]:
     """Write the dataset; return its info.json."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -115,7 +141,9 @@ def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = F
     for stale in ("meta", "data"):  # rewritten from the recordings every time; videos are kept (resume)
         shutil.rmtree(out / stale, ignore_errors=True)
     episodes: list[lr.Episode] = []
-    columns = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), disable=progress is False)
+    columns = Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), disable=progress is False
+    )
     with columns as bar:
         job = bar.add_task("read recordings", total=len(paths))
         for p in paths:
@@ -127,22 +155,37 @@ def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = F
             if value.ndim == 2:
                 d = dims.setdefault(key, value.shape[1])
                 if d != value.shape[1]:
-                    raise ConfigError(ep.meta["source"], f"{key}: {value.shape[1]} values per frame, other episodes have {d}",
-                                      hint="build datasets from runs of the same env and robot")
+                    raise ConfigError(
+                        ep.meta["source"],
+                        f"{key}: {value.shape[1]} values per frame, other episodes have {d}",
+                        hint="build datasets from runs of the same env and robot",
+                    )
     action_spec = episodes[0].meta.get("action_spec") if episodes else None
     for ep in episodes:
         if ep.meta.get("action_spec", {}).get("shape") != (action_spec or {}).get("shape"):
-            raise ConfigError(ep.meta["source"], "action_spec.shape: differs from the first episode's", hint="one dataset holds one robot's actions")
+            raise ConfigError(
+                ep.meta["source"], "action_spec.shape: differs from the first episode's", hint="one dataset holds one robot's actions"
+            )
     # observation.state: proprioception = the features every episode has that belong to no entity the plans name
-    entity_keys = {lr.FEATURE_PREFIX + k for ep in episodes for js in set(ep.strings["request.entities"]) for keys in json.loads(js).values() for k in keys}
+    entity_keys = {
+        lr.FEATURE_PREFIX + k
+        for ep in episodes
+        for js in set(ep.strings["request.entities"])
+        for keys in json.loads(js).values()
+        for k in keys
+    }
     common = set.intersection(*({k for k in ep.columns if k.startswith(lr.FEATURE_PREFIX)} for ep in episodes)) if episodes else set()
     state_keys = sorted(common - entity_keys)
     for ep in episodes:
-        ep.columns["observation.state"] = np.concatenate([ep.columns[k] for k in state_keys], axis=1) if state_keys else np.zeros((ep.length, 0), np.float32)
+        ep.columns["observation.state"] = (
+            np.concatenate([ep.columns[k] for k in state_keys], axis=1) if state_keys else np.zeros((ep.length, 0), np.float32)
+        )
     dims["observation.state"] = sum(dims[k] for k in state_keys)
     float_keys = ["observation.state", *sorted(k for k in dims if k.startswith(lr.FEATURE_PREFIX)), "action"]
-    names = {"observation.state": [f"{k[len(lr.FEATURE_PREFIX):]}[{i}]" for k in state_keys for i in range(dims[k])],
-             "action": list((action_spec or {}).get("names") or [f"a{i}" for i in range(dims.get("action", 0))])}
+    names = {
+        "observation.state": [f"{k[len(lr.FEATURE_PREFIX) :]}[{i}]" for k in state_keys for i in range(dims[k])],
+        "action": list((action_spec or {}).get("names") or [f"a{i}" for i in range(dims.get("action", 0))]),
+    }
     task_list: list[str] = []
     for ep in episodes:
         for t in ep.tasks:
@@ -163,16 +206,29 @@ def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = F
                 file_index, tables, size = file_index + 1, [], 0
             tables.append(table)
             size += table.nbytes
-            row: dict[str, Any] = {"episode_index": i, "tasks": list(dict.fromkeys(ep.tasks)), "length": ep.length,
-                                   "data/chunk_index": file_index // lr.CHUNKS_SIZE, "data/file_index": file_index % lr.CHUNKS_SIZE,
-                                   "dataset_from_index": start, "dataset_to_index": start + ep.length,
-                                   "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0}
+            row: dict[str, Any] = {
+                "episode_index": i,
+                "tasks": list(dict.fromkeys(ep.tasks)),
+                "length": ep.length,
+                "data/chunk_index": file_index // lr.CHUNKS_SIZE,
+                "data/file_index": file_index % lr.CHUNKS_SIZE,
+                "dataset_from_index": start,
+                "dataset_to_index": start + ep.length,
+                "meta/episodes/chunk_index": 0,
+                "meta/episodes/file_index": 0,
+            }
             for cam, frames in ep.images.items():
                 rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
                 if not (out / rel).is_file():
                     lr.write_video(out / rel, frames, fps, codec)
-                row.update({f"videos/{cam}/chunk_index": i // lr.CHUNKS_SIZE, f"videos/{cam}/file_index": i % lr.CHUNKS_SIZE,
-                            f"videos/{cam}/from_timestamp": 0.0, f"videos/{cam}/to_timestamp": ep.length / fps})
+                row.update(
+                    {
+                        f"videos/{cam}/chunk_index": i // lr.CHUNKS_SIZE,
+                        f"videos/{cam}/file_index": i % lr.CHUNKS_SIZE,
+                        f"videos/{cam}/from_timestamp": 0.0,
+                        f"videos/{cam}/to_timestamp": ep.length / fps,
+                    }
+                )
                 stats_parts[cam].append(lr.stats_of(frames[:: max(1, len(frames) // 10)]))
             for key in float_keys:
                 if key in ep.columns:
@@ -181,9 +237,18 @@ def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = F
                     for stat, value in s.items():
                         row[f"stats/{key}/{stat}"] = value
             m = ep.meta
-            row.update({"task_name": m.get("task", ""), "seed": int(m.get("seed", -1)), "success": bool(m.get("success", False)),
-                        "recoveries": int(m.get("recoveries", 0)), "recovered": bool(m.get("success")) and int(m.get("recoveries", 0)) > 0,
-                        "agent_failures": int(m.get("agent_failures", 0)), "infra_failures": int(m.get("infra_failures", 0)), "source": m["source"]})
+            row.update(
+                {
+                    "task_name": m.get("task", ""),
+                    "seed": int(m.get("seed", -1)),
+                    "success": bool(m.get("success", False)),
+                    "recoveries": int(m.get("recoveries", 0)),
+                    "recovered": bool(m.get("success")) and int(m.get("recoveries", 0)) > 0,
+                    "agent_failures": int(m.get("agent_failures", 0)),
+                    "infra_failures": int(m.get("infra_failures", 0)),
+                    "source": m["source"],
+                }
+            )
             ep_rows.append(row)
             start += ep.length
             bar.advance(job)
@@ -198,16 +263,31 @@ def build(runs: list[str], out: str | Path, *, fps: int = 25, language: bool = F
     ep_path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(ep_table, ep_path)
     info = {
-        "codebase_version": lr.CODEBASE_VERSION, "robot_type": "jaco", "fps": fps,
-        "total_episodes": len(episodes), "total_frames": start, "total_tasks": len(task_list),
-        "chunks_size": lr.CHUNKS_SIZE, "data_files_size_in_mb": data_file_mb, "video_files_size_in_mb": 500,
-        "splits": {"train": f"0:{len(episodes)}"}, "data_path": lr.DATA_PATH, "video_path": lr.VIDEO_PATH if cameras else None,
+        "codebase_version": lr.CODEBASE_VERSION,
+        "robot_type": "jaco",
+        "fps": fps,
+        "total_episodes": len(episodes),
+        "total_frames": start,
+        "total_tasks": len(task_list),
+        "chunks_size": lr.CHUNKS_SIZE,
+        "data_files_size_in_mb": data_file_mb,
+        "video_files_size_in_mb": 500,
+        "splits": {"train": f"0:{len(episodes)}"},
+        "data_path": lr.DATA_PATH,
+        "video_path": lr.VIDEO_PATH if cameras else None,
         "features": lr.feature_info(float_keys, dims, names, cameras, fps, codec, language),
-        "embodiedskills": {"state_keys": [k[len(lr.FEATURE_PREFIX):] for k in state_keys], "action_spec": action_spec,
-                           "language": language, "built_s": round(time.perf_counter() - t0, 2), "runs": [str(r) for r in runs]},
+        "embodiedskills": {
+            "state_keys": [k[len(lr.FEATURE_PREFIX) :] for k in state_keys],
+            "action_spec": action_spec,
+            "language": language,
+            "built_s": round(time.perf_counter() - t0, 2),
+            "runs": [str(r) for r in runs],
+        },
     }
     _write_json(out / "meta" / "info.json", info)  # last: a dataset without info.json is incomplete
-    log(f"wrote {len(episodes)} episodes, {start} frames, {len(task_list)} tasks → {out} ({_du(out) / 2**20:.1f} MiB, {time.perf_counter() - t0:.1f}s)")
+    log(
+        f"wrote {len(episodes)} episodes, {start} frames, {len(task_list)} tasks → {out} ({_du(out) / 2**20:.1f} MiB, {time.perf_counter() - t0:.1f}s)"
+    )
     return info
 
 
@@ -238,8 +318,15 @@ def build_app(cfg: DictConfig) -> None:
         raise ConfigError("runs", "no run dirs given", hint="esk dataset build RUN_DIR... out=DIR")
     if not c.get("out"):
         raise ConfigError("out", "no output dir given", hint="esk dataset build RUN_DIR... out=DIR")
-    build([str(r) for r in c["runs"]], c["out"], fps=int(c["fps"]), language=bool(c["language"]), codec=str(c["codec"]),
-          data_file_mb=int(c["data_file_mb"]), progress=c.get("progress"))
+    build(
+        [str(r) for r in c["runs"]],
+        c["out"],
+        fps=int(c["fps"]),
+        language=bool(c["language"]),
+        codec=str(c["codec"]),
+        data_file_mb=int(c["data_file_mb"]),
+        progress=c.get("progress"),
+    )
 
 
 def main() -> None:
@@ -258,5 +345,13 @@ def main() -> None:
     overrides = [w for w in words[1:] if "=" in w]
     if runs:
         overrides.append("runs=[" + ",".join(json.dumps(r) for r in runs) + "]")
-    sys.argv = [prog, *flags, "hydra.run.dir=.", "hydra.output_subdir=null", "hydra/job_logging=none", "hydra/hydra_logging=none", *overrides]
+    sys.argv = [
+        prog,
+        *flags,
+        "hydra.run.dir=.",
+        "hydra.output_subdir=null",
+        "hydra/job_logging=none",
+        "hydra/hydra_logging=none",
+        *overrides,
+    ]
     build_app()

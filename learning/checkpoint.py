@@ -2,7 +2,8 @@
 
 ``config.json`` records the SHA-256 of the safetensors file it belongs to, so a pair torn by a kill between
 the two renames is detected. Nothing here unpickles: weights load through safetensors; the training state for
-resuming (optimizer, RNG) loads with ``torch.load(weights_only=True)``.
+resuming (``train_state.pt``: weights, optimizer, RNG and step in one file, so a kill between writes never pairs
+the weights of one step with the optimizer of another) loads with ``torch.load(weights_only=True)``.
 """
 
 from __future__ import annotations
@@ -54,14 +55,19 @@ def load(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     path = Path(path)
     ckpt_dir = path if path.is_dir() else path.parent
     if not path.exists():
-        raise ConfigError("actor.checkpoint", f"no such checkpoint: {path}", hint="pass the checkpoint dir `esk train` wrote (…/checkpoint)")
+        raise ConfigError(
+            "actor.checkpoint", f"no such checkpoint: {path}", hint="pass the checkpoint dir `esk train` wrote (…/checkpoint)"
+        )
     model = ckpt_dir / MODEL
     if path.is_file() and path.name != MODEL:
         with path.open("rb") as f:
             head = f.read(4)
         kind = "a pickle (torch.save)" if head[:1] == b"\x80" or head == b"PK\x03\x04" else "not a safetensors checkpoint"
-        raise ConfigError(str(path), f"checkpoint: {kind}; only safetensors weights are loaded (pickles can run code)",
-                          hint="pass the dir with model.safetensors and config.json written by `esk train`")
+        raise ConfigError(
+            str(path),
+            f"checkpoint: {kind}; only safetensors weights are loaded (pickles can run code)",
+            hint="pass the dir with model.safetensors and config.json written by `esk train`",
+        )
     if not model.is_file():
         raise ConfigError(str(model), "checkpoint: missing model.safetensors", hint="pass the dir `esk train` wrote (…/checkpoint)")
     cfg_path = ckpt_dir / CONFIG
@@ -76,7 +82,9 @@ def load(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     if head[:1] == b"\x80" or head == b"PK\x03\x04":
         raise ConfigError(str(model), "checkpoint: the file is a pickle, not safetensors; refusing to load it (pickles can run code)")
     if config.get("sha256") and config["sha256"] != _sha(model):
-        raise ConfigError(str(cfg_path), "sha256: does not match model.safetensors (a torn write?)", hint="train again or resume the training run")
+        raise ConfigError(
+            str(cfg_path), "sha256: does not match model.safetensors (a torn write?)", hint="train again or resume the training run"
+        )
     try:
         tensors = load_file(str(model))
     except (SafetensorError, OSError, ValueError) as e:

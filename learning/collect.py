@@ -45,8 +45,15 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
             rows = {}
     rows = {i: r for i, r in rows.items() if recording_path(out, i).exists()}
     todo = [i for i in range(app.run.episodes) if i not in rows]
-    header = {"task": app.task.get("name", ""), "instruction": app.task.get("instruction", ""), "actor": app.actor.name if app.actor else None,
-              "ablation": app.ablation.get("name", "full"), "loop": app.loop.name, "seed": app.seed, "collect": True}
+    header = {
+        "task": app.task.get("name", ""),
+        "instruction": app.task.get("instruction", ""),
+        "actor": app.actor.name if app.actor else None,
+        "ablation": app.ablation.get("name", "full"),
+        "loop": app.loop.name,
+        "seed": app.seed,
+        "collect": True,
+    }
     if todo:
         c = build_components(v)
         recorder = Recorder()
@@ -58,7 +65,9 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
                 t0 = time.perf_counter()
                 seed = app.seed + i
                 trace = out / "traces" / f"episode_{i:04d}.jsonl"
-                writer = TraceWriter(trace, values=app.run.trace.values, inline_max=app.run.trace.inline_max) if app.run.trace.enabled else None
+                writer = (
+                    TraceWriter(trace, values=app.run.trace.values, inline_max=app.run.trace.inline_max) if app.run.trace.enabled else None
+                )
                 try:
                     result = loop.run_episode(seed, episode=i, observers=[writer] if writer else [])
                 finally:
@@ -66,29 +75,51 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
                         writer.close()
                 result.trace = str(trace.relative_to(out)) if writer else None
                 row = result.to_summary()
-                meta = {"episode": i, "seed": seed, "task": header["task"], "success": bool(row["success"]), "reason": row.get("reason"),
-                        "env_steps": row["env_steps"], "recoveries": row["recoveries"], "agent_failures": row.get("agent_failures", 0),
-                        "infra_failures": row["infra_failures"], "blocked": row["blocked"], "action_spec": _spec(c.env.action_spec)}
+                meta = {
+                    "episode": i,
+                    "seed": seed,
+                    "task": header["task"],
+                    "success": bool(row["success"]),
+                    "reason": row.get("reason"),
+                    "env_steps": row["env_steps"],
+                    "recoveries": row["recoveries"],
+                    "agent_failures": row.get("agent_failures", 0),
+                    "infra_failures": row["infra_failures"],
+                    "blocked": row["blocked"],
+                    "action_spec": _spec(c.env.action_spec),
+                }
                 recorder.episode.save(recording_path(out, i), meta)
                 rows[i] = row
                 _write_summary(summary_path, header, rows, app.run.episodes)
-                log(f"episode {i} seed {seed}: {'success' if row['success'] else 'failure'}, {row['env_steps']} steps, "
-                    f"{len(recorder.episode.requests)} requests, {time.perf_counter() - t0:.1f}s")
+                log(
+                    f"episode {i} seed {seed}: {'success' if row['success'] else 'failure'}, {row['env_steps']} steps, "
+                    f"{len(recorder.episode.requests)} requests, {time.perf_counter() - t0:.1f}s"
+                )
         finally:
             c.env.close()
     return _write_summary(summary_path, header, rows, app.run.episodes)
 
 
 def _spec(spec: Any) -> dict[str, Any]:
-    return {"shape": list(spec.shape), "minimum": [float(x) for x in spec.minimum], "maximum": [float(x) for x in spec.maximum],
-            "names": list(spec.names)}
+    return {
+        "shape": list(spec.shape),
+        "minimum": [float(x) for x in spec.minimum],
+        "maximum": [float(x) for x in spec.maximum],
+        "names": list(spec.names),
+    }
 
 
 def _write_summary(path: Path, header: dict[str, Any], rows: dict[int, dict[str, Any]], requested: int) -> dict[str, Any]:
     eps = [rows[i] for i in sorted(rows)]
     n = len(eps)
-    summary = {**header, "episodes_requested": requested, "complete": n >= requested, "episodes": eps,
-               "success_rate": sum(bool(e["success"]) for e in eps) / n if n else 0.0, "successes": sum(bool(e["success"]) for e in eps)}
+    summary = {
+        **header,
+        "episodes_requested": requested,
+        "complete": n >= requested,
+        "episodes": eps,
+        "success_rate": sum(bool(e["success"]) for e in eps) / n if n else 0.0,
+        "successes": sum(bool(e["success"]) for e in eps),
+    }
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8")
     os.replace(tmp, path)

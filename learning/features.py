@@ -89,22 +89,39 @@ def _slot(obs: Mapping[str, np.ndarray], name: str | None, pinch: np.ndarray, ha
     return out, pos
 
 
-def encode(obs: Mapping[str, np.ndarray], state_keys: Sequence[str], obj: str | None, target: str | None,
-           subgoal_index: np.ndarray, chunks_on_subgoal: np.ndarray) -> np.ndarray:
+def encode(
+    obs: Mapping[str, np.ndarray],
+    state_keys: Sequence[str],
+    obj: str | None,
+    target: str | None,
+    subgoal_index: np.ndarray,
+    chunks_on_subgoal: np.ndarray,
+) -> np.ndarray:
     """Feature rows (N, F) for N observations that share one subgoal (arrays with a leading batch axis)."""
     n = len(np.asarray(subgoal_index).reshape(-1))
     missing = [k for k in state_keys if k not in obs]
     if missing:
         raise KeyError(f"the observation lacks {missing[:3]} (the actor was trained on another robot or env)")
-    state = np.concatenate([np.asarray(obs[k], dtype=np.float64).reshape(n, -1) for k in state_keys], axis=1) if state_keys else np.zeros((n, 0))
+    state = (
+        np.concatenate([np.asarray(obs[k], dtype=np.float64).reshape(n, -1) for k in state_keys], axis=1)
+        if state_keys
+        else np.zeros((n, 0))
+    )
     pinch = np.asarray(obs.get("jaco_arm/jaco_hand/pinch_site_pos", np.zeros((n, 3))), dtype=np.float64).reshape(n, 3)
     rmat = obs.get("jaco_arm/jaco_hand/pinch_site_rmat")
     hand_yaw = np.zeros(n) if rmat is None else np.arctan2(np.asarray(rmat).reshape(n, 9)[:, 3], np.asarray(rmat).reshape(n, 9)[:, 0])
     o, opos = _slot(obs, obj, pinch, hand_yaw)
     t, tpos = _slot(obs, target, pinch, hand_yaw)
     diff = (tpos - opos) * (o[:, 14:15] * t[:, 14:15])
-    extra = np.concatenate([_periodic(hand_yaw), diff, np.asarray(subgoal_index, dtype=np.float64).reshape(n, 1) / 10.0,
-                            np.asarray(chunks_on_subgoal, dtype=np.float64).reshape(n, 1) / 10.0], axis=1)
+    extra = np.concatenate(
+        [
+            _periodic(hand_yaw),
+            diff,
+            np.asarray(subgoal_index, dtype=np.float64).reshape(n, 1) / 10.0,
+            np.asarray(chunks_on_subgoal, dtype=np.float64).reshape(n, 1) / 10.0,
+        ],
+        axis=1,
+    )
     return np.concatenate([state, o, t, extra], axis=1).astype(np.float32)
 
 

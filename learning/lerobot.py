@@ -46,9 +46,16 @@ REQUEST_STR = ("request.instruction", "request.task", "request.plan", "request.e
 
 def persistent_row_type() -> pa.StructType:
     """lerobot's ``language_persistent`` row: a state active from ``timestamp`` until superseded."""
-    return pa.struct([pa.field("role", pa.string(), nullable=False), pa.field("content", pa.string()), pa.field("style", pa.string()),
-                      pa.field("timestamp", pa.float32(), nullable=False), pa.field("camera", pa.string()),
-                      pa.field("tool_calls", pa.list_(pa.string()))])
+    return pa.struct(
+        [
+            pa.field("role", pa.string(), nullable=False),
+            pa.field("content", pa.string()),
+            pa.field("style", pa.string()),
+            pa.field("timestamp", pa.float32(), nullable=False),
+            pa.field("camera", pa.string()),
+            pa.field("tool_calls", pa.list_(pa.string())),
+        ]
+    )
 
 
 @dataclass
@@ -72,7 +79,7 @@ def stats_of(values: np.ndarray) -> dict[str, Any]:
     """lerobot's per-feature statistics over axis 0 (per dimension); images give per-channel values in [0, 1]."""
     x = np.asarray(values)
     if x.ndim == 4:  # frames (N, H, W, C) uint8 -> per channel, shape (C, 1, 1) as lerobot writes
-        x = (x.reshape(-1, x.shape[-1]).astype(np.float64) / 255.0)
+        x = x.reshape(-1, x.shape[-1]).astype(np.float64) / 255.0
         out = _stats(x)
         return {k: (np.asarray(v).reshape(-1, 1, 1).tolist() if k != "count" else v) for k, v in out.items()}
     return _stats(x.reshape(len(x), -1).astype(np.float64))
@@ -82,10 +89,16 @@ def _stats(x: np.ndarray) -> dict[str, Any]:
     x = x[~np.isnan(x).any(axis=1)] if x.size else x
     if len(x) == 0:
         return {}
-    out: dict[str, Any] = {"min": x.min(0).tolist(), "max": x.max(0).tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist(), "count": [len(x)]}
+    out: dict[str, Any] = {
+        "min": x.min(0).tolist(),
+        "max": x.max(0).tolist(),
+        "mean": x.mean(0).tolist(),
+        "std": x.std(0).tolist(),
+        "count": [len(x)],
+    }
     qs = np.quantile(x, QUANTILES, axis=0)
     for q, row in zip(QUANTILES, qs):
-        out[f"q{int(round(q * 100)):02d}"] = row.tolist()
+        out[f"q{round(q * 100):02d}"] = row.tolist()
     return out
 
 
@@ -98,16 +111,29 @@ def merge_stats(parts: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     w = (n / n.sum()).reshape(-1, *([1] * np.asarray(parts[0]["mean"]).ndim))
     mean = np.sum([np.asarray(p["mean"]) for p in parts] * w, axis=0)
     second = np.sum([(np.asarray(p["std"]) ** 2 + np.asarray(p["mean"]) ** 2) for p in parts] * w, axis=0)
-    out = {"min": np.min([p["min"] for p in parts], axis=0).tolist(), "max": np.max([p["max"] for p in parts], axis=0).tolist(),
-           "mean": mean.tolist(), "std": np.sqrt(np.maximum(second - mean**2, 0.0)).tolist(), "count": [int(n.sum())]}
+    out = {
+        "min": np.min([p["min"] for p in parts], axis=0).tolist(),
+        "max": np.max([p["max"] for p in parts], axis=0).tolist(),
+        "mean": mean.tolist(),
+        "std": np.sqrt(np.maximum(second - mean**2, 0.0)).tolist(),
+        "count": [int(n.sum())],
+    }
     for q in QUANTILES:
-        key = f"q{int(round(q * 100)):02d}"
+        key = f"q{round(q * 100):02d}"
         out[key] = np.sum([np.asarray(p[key]) for p in parts] * w, axis=0).tolist()
     return out
 
 
-def frame_table(ep: Episode, episode_index: int, start_index: int, task_ids: Mapping[str, int], fps: int, float_keys: Sequence[str],
-                dims: Mapping[str, int], language: bool) -> pa.Table:
+def frame_table(
+    ep: Episode,
+    episode_index: int,
+    start_index: int,
+    task_ids: Mapping[str, int],
+    fps: int,
+    float_keys: Sequence[str],
+    dims: Mapping[str, int],
+    language: bool,
+) -> pa.Table:
     """One episode's rows of ``data/*.parquet``. Float features the episode lacks are null."""
     n = ep.length
     cols: dict[str, pa.Array] = {}
@@ -134,16 +160,35 @@ def frame_table(ep: Episode, episode_index: int, start_index: int, task_ids: Map
     return pa.table(cols)
 
 
-def feature_info(float_keys: Sequence[str], dims: Mapping[str, int], names: Mapping[str, list[str]], cameras: Mapping[str, tuple[int, ...]],
-                 fps: int, codec: str, language: bool) -> dict[str, Any]:
+def feature_info(
+    float_keys: Sequence[str],
+    dims: Mapping[str, int],
+    names: Mapping[str, list[str]],
+    cameras: Mapping[str, tuple[int, ...]],
+    fps: int,
+    codec: str,
+    language: bool,
+) -> dict[str, Any]:
     """``info.json`` ``features``."""
     feats: dict[str, Any] = {}
     for key in float_keys:
         feats[key] = {"dtype": "float32", "shape": [dims[key]], "names": names.get(key)}
     for cam, shape in cameras.items():
-        feats[cam] = {"dtype": "video", "shape": list(shape), "names": ["height", "width", "channels"],
-                      "info": {"video.height": shape[0], "video.width": shape[1], "video.codec": codec, "video.pix_fmt": "yuv420p",
-                               "video.is_depth_map": False, "video.fps": fps, "video.channels": shape[2], "has_audio": False}}
+        feats[cam] = {
+            "dtype": "video",
+            "shape": list(shape),
+            "names": ["height", "width", "channels"],
+            "info": {
+                "video.height": shape[0],
+                "video.width": shape[1],
+                "video.codec": codec,
+                "video.pix_fmt": "yuv420p",
+                "video.is_depth_map": False,
+                "video.fps": fps,
+                "video.channels": shape[2],
+                "has_audio": False,
+            },
+        }
     for key in ("timestamp",):
         feats[key] = {"dtype": "float32", "shape": [1], "names": None}
     for key in ("frame_index", "episode_index", "index", "task_index", *REQUEST_INT):
@@ -211,7 +256,9 @@ class LeRobotDataset:
     def video(self, camera: str, episode: int) -> np.ndarray:
         """An episode's frames of ``camera``."""
         row = self.episodes.slice(episode, 1).to_pylist()[0]
-        rel = self.info["video_path"].format(video_key=camera, chunk_index=row[f"videos/{camera}/chunk_index"], file_index=row[f"videos/{camera}/file_index"])
+        rel = self.info["video_path"].format(
+            video_key=camera, chunk_index=row[f"videos/{camera}/chunk_index"], file_index=row[f"videos/{camera}/file_index"]
+        )
         return read_video(self.root / rel)
 
 
@@ -278,7 +325,9 @@ def open_dataset(root: str | Path, *, load_frames: bool = True) -> LeRobotDatase
         raise _fail(ep_dir, "length", f"episode lengths sum to {int(lengths.sum())}, info.json total_frames is {info['total_frames']}")
     frames = pa.table({})
     if load_frames:
-        files = sorted({(c, f) for c, f in zip(episodes.column("data/chunk_index").to_pylist(), episodes.column("data/file_index").to_pylist())})
+        files = sorted(
+            {(c, f) for c, f in zip(episodes.column("data/chunk_index").to_pylist(), episodes.column("data/file_index").to_pylist())}
+        )
         parts = []
         for c, f in files:
             path = root / info["data_path"].format(chunk_index=c, file_index=f)
@@ -289,7 +338,11 @@ def open_dataset(root: str | Path, *, load_frames: bool = True) -> LeRobotDatase
             parts.append(table)
         frames = pa.concat_tables(parts) if parts else frames
         if frames.num_rows != info["total_frames"]:
-            raise _fail(root / "data", "total_frames", f"the data files hold {frames.num_rows} frames, info.json says {info['total_frames']} (truncated?)")
+            raise _fail(
+                root / "data",
+                "total_frames",
+                f"the data files hold {frames.num_rows} frames, info.json says {info['total_frames']} (truncated?)",
+            )
         idx = frames.column("index").to_numpy()
         if not np.array_equal(idx, np.arange(len(idx))):
             raise _fail(root / "data", "index", "frame indices are not 0..N-1 in order")
@@ -298,10 +351,14 @@ def open_dataset(root: str | Path, *, load_frames: bool = True) -> LeRobotDatase
             raise _fail(root / "data", "task_index", f"refers to a task outside meta/tasks.parquet ({len(tasks)} tasks)")
         action = info["features"]["action"]
         if frames.schema.field("action").type != pa.list_(pa.float32(), int(action["shape"][0])):
-            raise _fail(root / "data", "action", f"type {frames.schema.field('action').type} does not match info.json shape {action['shape']}")
+            raise _fail(
+                root / "data", "action", f"type {frames.schema.field('action').type} does not match info.json shape {action['shape']}"
+            )
     for key, feat in info["features"].items():
         if feat["dtype"] == "video":
-            for c, f in zip(episodes.column(f"videos/{key}/chunk_index").to_pylist(), episodes.column(f"videos/{key}/file_index").to_pylist()):
+            for c, f in zip(
+                episodes.column(f"videos/{key}/chunk_index").to_pylist(), episodes.column(f"videos/{key}/file_index").to_pylist()
+            ):
                 path = root / info["video_path"].format(video_key=key, chunk_index=c, file_index=f)
                 if not path.is_file():
                     raise _fail(path, key, "video file missing")
@@ -311,11 +368,19 @@ def open_dataset(root: str | Path, *, load_frames: bool = True) -> LeRobotDatase
 def write_tasks(path: Path, tasks: Iterable[str]) -> None:
     """``meta/tasks.parquet``: the task string is the (pandas) index, column ``task_index``."""
     tasks = list(tasks)
-    table = pa.table({"task_index": pa.array(np.arange(len(tasks), dtype=np.int64)), "__index_level_0__": pa.array(tasks, type=pa.string())})
-    pandas_meta = {"index_columns": ["__index_level_0__"], "column_indexes": [], "columns": [
-        {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64", "metadata": None},
-        {"name": "task", "field_name": "__index_level_0__", "pandas_type": "unicode", "numpy_type": "object", "metadata": None}],
-        "creator": {"library": "pyarrow", "version": pa.__version__}, "pandas_version": "2.2.0"}
+    table = pa.table(
+        {"task_index": pa.array(np.arange(len(tasks), dtype=np.int64)), "__index_level_0__": pa.array(tasks, type=pa.string())}
+    )
+    pandas_meta = {
+        "index_columns": ["__index_level_0__"],
+        "column_indexes": [],
+        "columns": [
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64", "metadata": None},
+            {"name": "task", "field_name": "__index_level_0__", "pandas_type": "unicode", "numpy_type": "object", "metadata": None},
+        ],
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.0",
+    }
     table = table.replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(table, path)

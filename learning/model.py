@@ -6,6 +6,8 @@ embeddings, averaged over the subgoal's words, and a second bag over the task na
 
 from __future__ import annotations
 
+import itertools
+
 import torch
 from torch import nn
 
@@ -31,14 +33,16 @@ class TextBag(nn.Module):
 class ActorNet(nn.Module):
     """(features, subgoal word ids, task word ids) → a chunk of ``chunk`` normalized actions."""
 
-    def __init__(self, feat_dim: int, vocab: int, action_dim: int, chunk: int, hidden: int = 512, layers: int = 3, text_dim: int = 64) -> None:
+    def __init__(
+        self, feat_dim: int, vocab: int, action_dim: int, chunk: int, hidden: int = 512, layers: int = 3, text_dim: int = 64
+    ) -> None:
         super().__init__()
         self.chunk, self.action_dim = chunk, action_dim
         self.subgoal = TextBag(vocab, text_dim)
         self.task = TextBag(vocab, text_dim // 2)
         dims = [feat_dim + text_dim + text_dim // 2, *[hidden] * layers]
         blocks: list[nn.Module] = []
-        for a, b in zip(dims[:-1], dims[1:]):
+        for a, b in itertools.pairwise(dims):
             blocks += [nn.Linear(a, b), nn.LayerNorm(b), nn.GELU()]
         self.body = nn.Sequential(*blocks)
         self.head = nn.Linear(hidden, chunk * action_dim)

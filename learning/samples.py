@@ -64,7 +64,7 @@ def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, row
     """Features for every frame, computed in groups of frames that share (task, plan, subgoal)."""
     req = request_rows(ds)
     n = ds.frames.num_rows
-    keys = [k[len(FEATURE_PREFIX):] for k in ds.info["features"] if k.startswith(FEATURE_PREFIX)]
+    keys = [k[len(FEATURE_PREFIX) :] for k in ds.info["features"] if k.startswith(FEATURE_PREFIX)]
     cols = {k: ds.column(FEATURE_PREFIX + k) for k in keys}
     feats = np.zeros((n, F.feature_dim(sum(ds.info["features"][FEATURE_PREFIX + k]["shape"][0] for k in state_keys))), dtype=np.float32)
     groups: dict[tuple[str, str, str, int], list[int]] = {}

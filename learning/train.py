@@ -71,7 +71,7 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
         raise ConfigError("learner", "no episodes to learn from after filtering (successes_only, tasks, episodes_per_task)")
     rng = np.random.default_rng(seed)
     perm = rng.permutation(chosen)
-    n_eval = max(1, int(round(len(chosen) * float(learner["eval_fraction"])))) if len(chosen) > 1 else 0
+    n_eval = max(1, round(len(chosen) * float(learner["eval_fraction"]))) if len(chosen) > 1 else 0
     eval_eps, train_eps = np.sort(perm[:n_eval]), np.sort(perm[n_eval:])
     train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
     eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
@@ -84,28 +84,53 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     H = int(learner["chunk"])
     D = actions.shape[1]
     torch.manual_seed(seed)
-    net = ActorNet(feats.shape[1], len(vocab.tokens), D, H, hidden=int(learner["hidden"]), layers=int(learner["layers"]), text_dim=int(learner["text_dim"]))
+    net = ActorNet(
+        feats.shape[1],
+        len(vocab.tokens),
+        D,
+        H,
+        hidden=int(learner["hidden"]),
+        layers=int(learner["layers"]),
+        text_dim=int(learner["text_dim"]),
+    )
     steps = int(learner["steps"])
     opt = torch.optim.AdamW(net.parameters(), lr=float(learner["lr"]), weight_decay=float(learner["weight_decay"]))
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=float(learner["lr"]), total_steps=max(steps, 1), pct_start=0.1)
     ckpt_dir = out / "checkpoint"
     config = {
-        "format": "embodiedskills.learned_actor", "version": 1, "kind": "features", "chunk": H, "action_dim": D,
-        "hidden": int(learner["hidden"]), "layers": int(learner["layers"]), "text_dim": int(learner["text_dim"]), "max_words": MAX_WORDS,
-        "state_keys": state_keys, "vocab": vocab.tokens, "feat_dim": int(feats.shape[1]),
-        "action_spec": ds.info.get("embodiedskills", {}).get("action_spec"), "dataset": str(data), "seed": seed,
-        "train_episodes": int(len(train_eps)), "eval_episodes": [int(e) for e in eval_eps], "train_frames": int(len(train_rows)),
-        "tasks": sorted(set(ds.episodes.column("task_name").to_pylist())), "learner": learner,
+        "format": "embodiedskills.learned_actor",
+        "version": 1,
+        "kind": "features",
+        "chunk": H,
+        "action_dim": D,
+        "hidden": int(learner["hidden"]),
+        "layers": int(learner["layers"]),
+        "text_dim": int(learner["text_dim"]),
+        "max_words": MAX_WORDS,
+        "state_keys": state_keys,
+        "vocab": vocab.tokens,
+        "feat_dim": int(feats.shape[1]),
+        "action_spec": ds.info.get("embodiedskills", {}).get("action_spec"),
+        "dataset": str(data),
+        "seed": seed,
+        "train_episodes": len(train_eps),
+        "eval_episodes": [int(e) for e in eval_eps],
+        "train_frames": len(train_rows),
+        "tasks": sorted(set(ds.episodes.column("task_name").to_pylist())),
+        "learner": learner,
     }
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     step, history = 0, {"step": [], "train": [], "eval_step": [], "eval": []}
     state = ck.load_train_state(ckpt_dir) if learner.get("resume", True) else None
     if state is not None:
-        tensors, old = ck.load(ckpt_dir)
+        old = json.loads(str(state["config"]))
         if old.get("feat_dim") != config["feat_dim"] or old.get("vocab") != config["vocab"] or old.get("dataset") != config["dataset"]:
-            raise ConfigError(str(ckpt_dir / ck.CONFIG), "dataset: the run dir holds a checkpoint of another dataset or model",
-                              hint="use a new out dir, or learner.resume=false to start over")
-        net.load_state_dict({k[len("net."):]: v for k, v in tensors.items() if k.startswith("net.")})
+            raise ConfigError(
+                str(ckpt_dir / ck.STATE),
+                "dataset: the run dir holds a checkpoint of another dataset or model",
+                hint="use a new out dir, or learner.resume=false to start over",
+            )
+        net.load_state_dict(state["net"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
         torch.set_rng_state(state["torch_rng"])
@@ -118,7 +143,7 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     from torch.utils.tensorboard import SummaryWriter
 
     tb = SummaryWriter(str(out / "tb"))
-    feats_t, actions_t = torch.from_numpy(feats), torch.from_numpy(actions)
+    feats_t = torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
     bs = int(learner["batch_size"])
 
@@ -142,15 +167,33 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     def save_all() -> None:
         tensors = {f"net.{k}": v for k, v in net.state_dict().items()}
         tensors.update({k: torch.from_numpy(np.asarray(v, dtype=np.float32)) for k, v in norm.items()})
-        ck.save(ckpt_dir, tensors, {**config, "step": step}, {
-            "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "torch_rng": torch.get_rng_state(),
-            "np_seed": int(rng.integers(2**31)), "step": step, "history": json.dumps(history)})
+        ck.save(
+            ckpt_dir,
+            tensors,
+            {**config, "step": step},
+            {
+                "net": net.state_dict(),
+                "config": json.dumps(config),  # one self-consistent file to resume from
+                "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(),
+                "torch_rng": torch.get_rng_state(),
+                "np_seed": int(rng.integers(2**31)),
+                "step": step,
+                "history": json.dumps(history),
+            },
+        )
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     every, ck_every = int(learner["eval_every"]), int(learner["checkpoint_every"])
-    bar = Progress(TextColumn("[bold]train[/] {task.fields[info]}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(),
-                   disable=progress is False)
+    bar = Progress(
+        TextColumn("[bold]train[/] {task.fields[info]}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        disable=progress is False,
+    )
     t_loop = time.perf_counter()
     start_step = step
     with bar:
@@ -186,11 +229,20 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
         save_all()
     train_s = time.perf_counter() - t_loop
     _plot(history, out / "loss.png")
-    metrics = {"steps": step, "train_loss": history["train"][-1] if history["train"] else None,
-               "eval_loss": history["eval"][-1] if history["eval"] else None, "train_s_this_run": round(train_s, 1),
-               "steps_this_run": step - start_step, "wall_s": round(time.perf_counter() - t_start, 1), "train_frames": len(train_rows),
-               "eval_frames": len(eval_rows), "train_episodes": len(train_eps), "eval_episodes": len(eval_eps),
-               "parameters": sum(p.numel() for p in net.parameters()), "checkpoint": str(ckpt_dir)}
+    metrics = {
+        "steps": step,
+        "train_loss": history["train"][-1] if history["train"] else None,
+        "eval_loss": history["eval"][-1] if history["eval"] else None,
+        "train_s_this_run": round(train_s, 1),
+        "steps_this_run": step - start_step,
+        "wall_s": round(time.perf_counter() - t_start, 1),
+        "train_frames": len(train_rows),
+        "eval_frames": len(eval_rows),
+        "train_episodes": len(train_eps),
+        "eval_episodes": len(eval_eps),
+        "parameters": sum(p.numel() for p in net.parameters()),
+        "checkpoint": str(ckpt_dir),
+    }
     tmp = out / "metrics.json.tmp"
     tmp.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, out / "metrics.json")
@@ -232,5 +284,7 @@ def train_app(cfg: DictConfig) -> float:
     out.mkdir(parents=True, exist_ok=True)
     (out / "train_config.yaml").write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
     print(f"esk train: learner {learner['name']} ({learner.get('kind')}) on {c['data']} → {out}", flush=True)
-    metrics = train(learner, str(c["data"]), out, seed=int(c.get("seed", 0)), progress=c.get("progress"), log=lambda m: print(m, flush=True))
+    metrics = train(
+        learner, str(c["data"]), out, seed=int(c.get("seed", 0)), progress=c.get("progress"), log=lambda m: print(m, flush=True)
+    )
     return float(metrics["eval_loss"] or 0.0)
