@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 from omegaconf import DictConfig, OmegaConf
 
 from engine import ConfigError
-from engine.cli import CONFIG
+from engine.app.cli import CONFIG
 from learning import lerobot as lr
 from learning.record import load_recording
 
@@ -331,7 +331,7 @@ def build_app(cfg: DictConfig) -> None:
 
 def main() -> None:
     """``esk dataset build RUN_DIR... key=value...``: positional run dirs become ``runs=[...]``."""
-    from engine.hydra_errors import EXIT_CONFIG, die
+    from engine.app.hydra_errors import EXIT_CONFIG, die
 
     prog, *args = sys.argv
     flags = [a for a in args if a.startswith("-")]

@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from engine import AgentLoop, TraceWriter, build_components, load_all, validate_config
-from engine.cli import CONFIG
+from engine.app.cli import CONFIG
 from learning.record import Recorder, RecordingActor, RecordingEnv
 
 RECORDINGS = "recordings"

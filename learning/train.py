@@ -21,7 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from engine import ConfigError
-from engine.cli import CONFIG
+from engine.app.cli import CONFIG
 
 TRAIN_CONFIG = {**CONFIG, "config_name": "train"}
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-from engine.components import ActiveSubgoal, ActRequest, Observation, Subgoal
+from engine.runtime.components import ActiveSubgoal, ActRequest, Observation, Subgoal
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
-from engine.skill_context import SkillContext
+from engine.runtime.skill_context import SkillContext
 
 
 @SKILLS.register("execute_chunk")

@@ -15,7 +15,7 @@ from engine.plugins import load_all
 
 load_all()  # the learned actor arrives through this package's entry point
 
-ESK = [sys.executable, "-c", "from engine.cli import main; main()"]
+ESK = [sys.executable, "-c", "from engine.app.cli import main; main()"]
 #: A small network and a few steps: tests check the plumbing, benchmarks the learning.
 TINY = {
     "name": "actor",

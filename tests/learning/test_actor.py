@@ -38,7 +38,7 @@ def test_esk_run_actor_learned_runs_an_episode_without_privileged_state(trained:
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["actor"] == "learned" and summary["episodes"][0]["chunks"] >= 1 and summary["episodes"][0]["env_steps"] > 0
     from engine import read_trace
-    from engine.events import ArtifactWritten
+    from engine.runtime.events import ArtifactWritten
 
     trace = read_trace(tmp_path / "run" / summary["episodes"][0]["trace"])
     chunks = [trace.value(e) for e in trace.of_type(ArtifactWritten) if e.kind == "action_chunk"]
@@ -119,7 +119,7 @@ def test_training_resumes_after_a_kill(dataset: Path, tmp_path: Path) -> None:
         "learner.successes_only=false",
     ]
     proc = subprocess.Popen(
-        [sys.executable, "-c", "from engine.cli import main; main()", "train", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        [sys.executable, "-c", "from engine.app.cli import main; main()", "train", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
     )
     state = out / "checkpoint" / "train_state.pt"
     deadline = time.monotonic() + 240

@@ -49,7 +49,7 @@ def test_observations_carry_region_poses_and_vision_ones_no_poses() -> None:
 def test_grounding_binds_plan_names_to_sensor_keys(collected: Path) -> None:
     """The plan says ``brick``; dm_control keys the prop ``duplo2x4/``: grounding and world_state now see the brick."""
     from engine import read_trace
-    from engine.events import ArtifactWritten
+    from engine.runtime.events import ArtifactWritten
 
     trace = read_trace(collected / "traces" / "episode_0000.jsonl")
     values = {e.kind: trace.value(e) for e in trace.of_type(ArtifactWritten) if e.kind in ("grounding", "world_state")}
