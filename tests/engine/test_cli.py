@@ -73,7 +73,8 @@ def test_following_the_hint_fixes_it(bad: str, hint: str, good: str) -> None:
 
 def test_unknown_verb() -> None:
     code, _, err = esk("chek")
-    assert code == 2 and err == "esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report\n"
+    # built-in verbs first, then those of installed packages (esk collect, dataset, train…)
+    assert code == 2 and err.startswith("esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report") and err.count("\n") == 1
 
 
 def test_engine_imports_no_heavy_dependency() -> None:

@@ -1,0 +1,115 @@
+"""Success of a learned actor per task through the unchanged loop, on seeds disjoint from the training seeds.
+
+    nice -n 10 .venv/bin/python benchmarks/learning_eval.py --checkpoint DIR/checkpoint \
+        --tasks lift_brick put_box_in_zone --seeds 50 --start 100000 --variants default skip_on_budget \
+        --out benchmarks/results/learning_features.md
+
+Each episode is what ``esk run actor=learned actor.checkpoint=DIR task=T seed=S`` runs (rule scheduler, oracle
+verifier, template planner, no privileged state for the actor). Variants are config overrides (``VARIANTS``);
+calibrate on training seeds (``--start 0``: seeds < 100000 were collected for training) and report on 100000+.
+Writes a markdown table (per task, per variant: successes, median env steps, agent failures by code, chunks,
+actor ms per chunk, wall s) and a JSON file next to it, rewritten after every task so figures arrive as they come.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from engine import build_loop, compose, load_all, validate_config  # noqa: E402
+
+#: Loop settings a learned actor may need (calibrated on training seeds, never on evaluation seeds).
+VARIANTS: dict[str, list[str]] = {
+    "default": [],
+    # a subgoal whose chunk budget is spent is skipped (the loop moves on) instead of retried from scratch
+    "skip_on_budget": ["loop.skills.recover.params.strategies.budget_exhausted=skip"],
+    "skip_on_budget_4": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=4"],
+    "skip_on_budget_8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8"],
+}
+
+
+def run_task(checkpoint: str, task: str, variant: str, seeds: range, extra: list[str]) -> dict[str, Any]:
+    """Episodes of one task and variant; summary rows."""
+    overrides = [f"task={task}", "actor=learned", f"actor.checkpoint={checkpoint}", *VARIANTS[variant], *extra]
+    v = validate_config(compose(overrides))
+    loop, comps = build_loop(v)
+    rows = []
+    t0 = time.perf_counter()
+    try:
+        for seed in seeds:
+            rows.append(loop.run_episode(seed, episode=seed - seeds.start).to_summary())
+    finally:
+        comps.env.close()
+    wall = time.perf_counter() - t0
+    chunks = sum(r["chunks"] for r in rows)
+    actor_s = sum(r["time_s"].get("actor", 0.0) for r in rows)
+    fails: Counter[str] = Counter()
+    for r in rows:
+        fails.update(r.get("failures_by_code", {}))
+    return {"task": task, "variant": variant, "episodes": len(rows), "successes": sum(bool(r["success"]) for r in rows),
+            "seeds": [seeds.start, seeds.stop - 1], "median_env_steps": statistics.median(r["env_steps"] for r in rows),
+            "median_steps_success": statistics.median([r["env_steps"] for r in rows if r["success"]] or [0]),
+            "chunks": chunks, "actor_ms_per_chunk": round(1000 * actor_s / max(chunks, 1), 2), "failures": dict(fails.most_common(4)),
+            "wall_s": round(wall, 1)}
+
+
+def write(results: list[dict[str, Any]], out: Path, header: str) -> None:
+    """Markdown table + JSON."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lines = [header, "", "| task | variant | success | seeds | median env steps (successes) | agent failures (top) | actor ms/chunk | wall s |",
+             "|---|---|---:|---|---:|---|---:|---:|"]
+    for r in results:
+        fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "-"
+        lines.append(f"| {r['task']} | {r['variant']} | {r['successes']}/{r['episodes']} ({100 * r['successes'] / r['episodes']:.0f}%) | "
+                     f"{r['seeds'][0]}–{r['seeds'][1]} | {r['median_steps_success']:.0f} | {fails} | {r['actor_ms_per_chunk']} | {r['wall_s']} |")
+    by_variant: dict[str, list[float]] = {}
+    for r in results:
+        by_variant.setdefault(r["variant"], []).append(r["successes"] / r["episodes"])
+    lines += ["", "| variant | macro success | tasks | min task |", "|---|---:|---:|---:|"]
+    for variant, rates in by_variant.items():
+        lines.append(f"| {variant} | {100 * sum(rates) / len(rates):.1f}% | {len(rates)} | {100 * min(rates):.0f}% |")
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    out.with_suffix(".json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--tasks", nargs="+", required=True)
+    p.add_argument("--seeds", type=int, default=50)
+    p.add_argument("--start", type=int, default=100000)
+    p.add_argument("--variants", nargs="+", default=["default"], choices=sorted(VARIANTS))
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--note", default="", help="a line under the title (dataset, training)")
+    p.add_argument("--override", nargs="*", default=[], help="extra config overrides for every run")
+    args = p.parse_args()
+    load_all()
+    cfg = json.loads((Path(args.checkpoint) / "config.json").read_text())
+    header = (f"# Learned actor ({cfg.get('kind')}) through the loop\n\ncheckpoint `{args.checkpoint}` (step {cfg.get('step')}, "
+              f"{cfg.get('train_episodes')} training episodes, {cfg.get('train_frames')} frames, tasks {', '.join(cfg.get('tasks', []))}); "
+              f"seeds {args.start}–{args.start + args.seeds - 1}. {args.note}\n\n`{' '.join(sys.argv)}`")
+    results: list[dict[str, Any]] = []
+    if args.out.with_suffix(".json").exists():  # resume: keep what a killed run already measured
+        results = [r for r in json.loads(args.out.with_suffix(".json").read_text()) if r["seeds"] == [args.start, args.start + args.seeds - 1]]
+    for task in args.tasks:
+        for variant in args.variants:
+            if any(r["task"] == task and r["variant"] == variant for r in results):
+                continue
+            r = run_task(args.checkpoint, task, variant, range(args.start, args.start + args.seeds), args.override)
+            results.append(r)
+            print(f"{task} {variant}: {r['successes']}/{r['episodes']} ({r['wall_s']}s)", flush=True)
+            write(results, args.out, header)
+
+
+if __name__ == "__main__":
+    main()
