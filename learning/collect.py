@@ -59,8 +59,9 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
         recorder = Recorder()
         # innermost: the env records what was executed, the actor what it was asked (wrappers keep ``.inner``)
         loop.env.inner = RecordingEnv(loop.env.inner, recorder)
-        if loop.actor is not None:
-            loop.actor.inner = RecordingActor(loop.actor.inner, recorder, c.env)
+        actor = loop.components.get("actor")
+        if actor is not None:
+            actor.inner = RecordingActor(actor.inner, recorder, c.env)
         try:
             for i in todo:
                 t0 = time.perf_counter()

@@ -1,6 +1,6 @@
 """Record what the actor was given and what the env executed, as the loop runs (``esk collect``).
 
-:class:`RecordingActor` wraps any actor and keeps every live :class:`~engine.components.ActRequest` (all
+:class:`RecordingActor` wraps any actor and keeps every live :class:`~engine.types.ActRequest` (all
 fields but the privileged ``world``) with the chunk it answered. :class:`RecordingEnv` wraps the env and keeps
 one *frame* per executed control step: the observation before the action and the action. A frame's
 request fields are those of the request whose chunk it executes; the first frame of a chunk holds that very

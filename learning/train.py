@@ -223,7 +223,7 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
                 history["eval"].append(value)
                 tb.add_scalar("loss/eval", value, step)
                 if progress is False:  # no live display: one line per eval
-                    log(f"step {step}/{steps}: train {history['train'][-1]:.4f}, eval {value:.4f}, {time.perf_counter() - t_loop:.0f}s")
+                    log(f"step {step}/{steps}: train {loss.item():.4f}, eval {value:.4f}, {time.perf_counter() - t_loop:.0f}s")
             if step % ck_every == 0 or step == steps:
                 save_all()
     tb.close()

@@ -64,7 +64,8 @@ def test_learned_actor_never_gets_world(trained: Path, monkeypatch: pytest.Monke
 
 
 def test_checkpoint_round_trip_and_pickles_are_refused(trained: Path, tmp_path: Path) -> None:
-    from engine import ActRequest, ConfigError, Plan
+    from engine import ConfigError
+    from engine.types import ActRequest, Plan
     from learning import checkpoint as ck
     from learning.actor import LearnedActor
 

@@ -53,7 +53,7 @@ def test_dataset_samples_equal_the_live_requests_field_by_field(tmp_path: Path, 
 
 def test_features_of_a_dataset_frame_equal_those_of_the_live_request(trained: Path, dataset: Path, collected: Path) -> None:
     """Training features are computed by the code the deployed actor runs, from the same request fields."""
-    from engine import ActRequest, Plan
+    from engine.types import ActRequest, Plan
     from learning.actor import LearnedActor
     from learning.lerobot import open_dataset
     from learning.record import load_recording
