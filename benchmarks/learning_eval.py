@@ -26,7 +26,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from engine import build_loop, compose, load_all, validate_config  # noqa: E402
+from engine import build_loop, compose, load_all, validate_config
 
 #: Loop settings a learned actor may need (calibrated on training seeds, never on evaluation seeds).
 VARIANTS: dict[str, list[str]] = {
@@ -56,22 +56,36 @@ def run_task(checkpoint: str, task: str, variant: str, seeds: range, extra: list
     fails: Counter[str] = Counter()
     for r in rows:
         fails.update(r.get("failures_by_code", {}))
-    return {"task": task, "variant": variant, "episodes": len(rows), "successes": sum(bool(r["success"]) for r in rows),
-            "seeds": [seeds.start, seeds.stop - 1], "median_env_steps": statistics.median(r["env_steps"] for r in rows),
-            "median_steps_success": statistics.median([r["env_steps"] for r in rows if r["success"]] or [0]),
-            "chunks": chunks, "actor_ms_per_chunk": round(1000 * actor_s / max(chunks, 1), 2), "failures": dict(fails.most_common(4)),
-            "wall_s": round(wall, 1)}
+    return {
+        "task": task,
+        "variant": variant,
+        "episodes": len(rows),
+        "successes": sum(bool(r["success"]) for r in rows),
+        "seeds": [seeds.start, seeds.stop - 1],
+        "median_env_steps": statistics.median(r["env_steps"] for r in rows),
+        "median_steps_success": statistics.median([r["env_steps"] for r in rows if r["success"]] or [0]),
+        "chunks": chunks,
+        "actor_ms_per_chunk": round(1000 * actor_s / max(chunks, 1), 2),
+        "failures": dict(fails.most_common(4)),
+        "wall_s": round(wall, 1),
+    }
 
 
 def write(results: list[dict[str, Any]], out: Path, header: str) -> None:
     """Markdown table + JSON."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    lines = [header, "", "| task | variant | success | seeds | median env steps (successes) | agent failures (top) | actor ms/chunk | wall s |",
-             "|---|---|---:|---|---:|---|---:|---:|"]
+    lines = [
+        header,
+        "",
+        "| task | variant | success | seeds | median env steps (successes) | agent failures (top) | actor ms/chunk | wall s |",
+        "|---|---|---:|---|---:|---|---:|---:|",
+    ]
     for r in results:
         fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "-"
-        lines.append(f"| {r['task']} | {r['variant']} | {r['successes']}/{r['episodes']} ({100 * r['successes'] / r['episodes']:.0f}%) | "
-                     f"{r['seeds'][0]}–{r['seeds'][1]} | {r['median_steps_success']:.0f} | {fails} | {r['actor_ms_per_chunk']} | {r['wall_s']} |")
+        lines.append(
+            f"| {r['task']} | {r['variant']} | {r['successes']}/{r['episodes']} ({100 * r['successes'] / r['episodes']:.0f}%) | "
+            f"{r['seeds'][0]}–{r['seeds'][1]} | {r['median_steps_success']:.0f} | {fails} | {r['actor_ms_per_chunk']} | {r['wall_s']} |"
+        )
     by_variant: dict[str, list[float]] = {}
     for r in results:
         by_variant.setdefault(r["variant"], []).append(r["successes"] / r["episodes"])
@@ -95,12 +109,16 @@ def main() -> None:
     args = p.parse_args()
     load_all()
     cfg = json.loads((Path(args.checkpoint) / "config.json").read_text())
-    header = (f"# Learned actor ({cfg.get('kind')}) through the loop\n\ncheckpoint `{args.checkpoint}` (step {cfg.get('step')}, "
-              f"{cfg.get('train_episodes')} training episodes, {cfg.get('train_frames')} frames, tasks {', '.join(cfg.get('tasks', []))}); "
-              f"seeds {args.start}–{args.start + args.seeds - 1}. {args.note}\n\n`{' '.join(sys.argv)}`")
+    header = (
+        f"# Learned actor ({cfg.get('kind')}) through the loop\n\ncheckpoint `{args.checkpoint}` (step {cfg.get('step')}, "
+        f"{cfg.get('train_episodes')} training episodes, {cfg.get('train_frames')} frames, tasks {', '.join(cfg.get('tasks', []))}); "
+        f"seeds {args.start}–{args.start + args.seeds - 1}. {args.note}\n\n`{' '.join(sys.argv)}`"
+    )
     results: list[dict[str, Any]] = []
     if args.out.with_suffix(".json").exists():  # resume: keep what a killed run already measured
-        results = [r for r in json.loads(args.out.with_suffix(".json").read_text()) if r["seeds"] == [args.start, args.start + args.seeds - 1]]
+        results = [
+            r for r in json.loads(args.out.with_suffix(".json").read_text()) if r["seeds"] == [args.start, args.start + args.seeds - 1]
+        ]
     for task in args.tasks:
         for variant in args.variants:
             if any(r["task"] == task and r["variant"] == variant for r in results):

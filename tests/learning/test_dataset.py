@@ -194,3 +194,22 @@ def test_corrupt_truncated_missing_and_mismatched_datasets_fail_with_one_line(
     rec.mkdir(parents=True)
     (rec / "episode_0000.npz").write_bytes(b"not a zip")
     _expect_exit2(esk("dataset", "build", str(tmp_path / "run"), f"out={tmp_path / 'x'}"), "episode_0000.npz", "recording")
+
+
+def test_esk_collect_and_dataset_build_through_the_cli(tmp_path: Path, run_esk: Any) -> None:
+    """The verbs as a user types them; the sweep dir of `esk collect -m` is one dataset."""
+    proc = run_esk(
+        "collect",
+        "-m",
+        "task=lift_brick,put_box_in_zone",
+        "run.episodes=1",
+        f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        "hydra/launcher=basic",
+    )
+    assert proc.returncode == 0, proc.stderr
+    proc = run_esk("dataset", "build", str(tmp_path / "sweep"), f"out={tmp_path / 'ds'}", "progress=false")
+    assert proc.returncode == 0, proc.stderr
+    info = json.loads((tmp_path / "ds/meta/info.json").read_text())
+    assert info["total_episodes"] == 2 and "observation.features.green_zone/center" in info["features"]
+    eps = pq.read_table(tmp_path / "ds/meta/episodes/chunk-000/file-000.parquet").to_pydict()
+    assert sorted(eps["task_name"]) == ["lift_brick", "put_box_in_zone"]
