@@ -77,16 +77,20 @@ class LearnedActor:
         """The model inputs for one request (the training code path, with a batch of one)."""
         from learning import features as F
 
-        text = request.subgoal.text if request.subgoal is not None else request.instruction
         plan = [s.text for s in request.plan]
-        obj, target = F.roles(text if request.subgoal is not None else None, plan, request.subgoal_index)
+        if self.config.get("conditioning", "subgoal") == "task":  # trained without the subgoal: never use it
+            text, (obj, target), index, chunks = request.instruction, F.task_roles(plan), -1, 0
+        else:
+            text = request.subgoal.text if request.subgoal is not None else request.instruction
+            obj, target = F.roles(text if request.subgoal is not None else None, plan, request.subgoal_index)
+            index, chunks = request.subgoal_index, request.chunks_on_subgoal
         obs = {
             k: np.asarray(v)[None]
             for k, v in request.observation.items()
             if not (np.asarray(v).dtype == np.uint8 and np.asarray(v).ndim == 3)
         }
         try:
-            x = F.encode(obs, self.state_keys, obj, target, np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal]))
+            x = F.encode(obs, self.state_keys, obj, target, np.array([index]), np.array([chunks]))
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"learned actor: {e}") from None
         x = (x - self.norm["f_mean"]) / self.norm["f_std"]

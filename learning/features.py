@@ -47,6 +47,14 @@ def roles(subgoal: str | None, plan: Sequence[str], index: int) -> tuple[str | N
     return obj, target
 
 
+def task_roles(plan: Sequence[str]) -> tuple[str | None, str | None]:
+    """(object, target) for whole-task conditioning: the plan's first object and its last destination."""
+    subs = [Subgoal.parse(t) for t in plan]
+    obj = next((s.object for s in subs if s.object is not None), None)
+    target = next((s.target for s in reversed(subs) if s.target is not None), None)
+    return obj, target
+
+
 def _yaw_of_quat(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

@@ -60,9 +60,18 @@ def request_rows(ds: LeRobotDataset) -> dict[str, Any]:
     }
 
 
-def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, rows_of: np.ndarray | None = None) -> Samples:
-    """Features for every frame, computed in groups of frames that share (task, plan, subgoal)."""
+def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, conditioning: str = "subgoal") -> Samples:
+    """Features for every frame, computed in groups of frames that share (task, plan, subgoal).
+
+    ``conditioning="task"`` builds the *w/o Subtask* ablation's samples: the text is the instruction, and
+    neither the subgoal, its index nor the chunks spent on it are shown (what the loop's ``conditioning: task``
+    gives an actor).
+    """
     req = request_rows(ds)
+    if conditioning == "task":
+        req["subgoal"] = ds.frames.column("request.instruction").to_pylist()
+        req["subgoal_index"] = np.full(ds.frames.num_rows, -1, dtype=np.int64)
+        req["chunks_on_subgoal"] = np.zeros(ds.frames.num_rows, dtype=np.int64)
     n = ds.frames.num_rows
     keys = [k[len(FEATURE_PREFIX) :] for k in ds.info["features"] if k.startswith(FEATURE_PREFIX)]
     cols = {k: ds.column(FEATURE_PREFIX + k) for k in keys}
@@ -73,7 +82,7 @@ def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, row
     for (task, plan, subgoal, index), rows in groups.items():
         r = np.asarray(rows)
         obs = {k: v[r] for k, v in cols.items() if not np.isnan(v[r[0]]).any()}
-        obj, target = F.roles(subgoal, json.loads(plan), index)
+        obj, target = F.task_roles(json.loads(plan)) if conditioning == "task" else F.roles(subgoal, json.loads(plan), index)
         feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r])
     subgoal_ids = np.stack([vocab.ids(s, 8) for s in req["subgoal"]]) if n else np.zeros((0, 8), np.int64)
     task_ids = np.stack([vocab.ids(t, 8) for t in req["task"]]) if n else np.zeros((0, 8), np.int64)

@@ -62,9 +62,13 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     ds = open_dataset(data)
     state_keys = list(ds.info.get("embodiedskills", {}).get("state_keys") or [])
     words = {w for t in ds.tasks for w in F.words(t)} | {w for t in set(ds.frames.column("request.task").to_pylist()) for w in F.words(t)}
-    vocab = F.Vocab(sorted(words))
     t0 = time.perf_counter()
-    s = build_samples(ds, state_keys, vocab)
+    conditioning = str(learner.get("conditioning", "subgoal"))
+    if conditioning not in ("subgoal", "task"):
+        raise ConfigError("learner.conditioning", f"must be subgoal or task, got {conditioning!r}")
+    words |= {w for t in set(ds.frames.column("request.instruction").to_pylist()) for w in F.words(t)}
+    vocab = F.Vocab(sorted(words))
+    s = build_samples(ds, state_keys, vocab, conditioning)
     log(f"samples: {len(s.feats)} frames, {s.feats.shape[1]} features, {len(vocab.tokens)} words ({time.perf_counter() - t0:.1f}s)")
     chosen = select_episodes(ds, learner)
     if len(chosen) == 0:
@@ -101,6 +105,7 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
         "format": "embodiedskills.learned_actor",
         "version": 1,
         "kind": "features",
+        "conditioning": conditioning,
         "chunk": H,
         "action_dim": D,
         "hidden": int(learner["hidden"]),

@@ -19,15 +19,16 @@ def execute_chunk(ctx: SkillContext) -> None:
     obs: Observation = ctx.read("observation")
     plan = ctx.read("plan")
     horizon = int(ctx.params.get("horizon") or getattr(ctx.actor, "horizon", 16))
+    whole_task = ctx.params.get("conditioning", "subgoal") == "task"  # the actor is not told which subgoal is active
     request = ctx.request(
         instruction=ctx.instruction,
-        subgoal=None if ctx.params.get("conditioning", "subgoal") == "task" else active.subgoal,
+        subgoal=None if whole_task else active.subgoal,
         observation=obs.data,
         horizon=horizon,
         world=ctx.env.world() if getattr(ctx.actor, "needs_world", False) else None,
         plan=tuple(plan.subgoals) if plan is not None else (),
-        subgoal_index=active.index,
-        chunks_on_subgoal=ctx.chunks_on_subgoal,
+        subgoal_index=-1 if whole_task else active.index,
+        chunks_on_subgoal=0 if whole_task else ctx.chunks_on_subgoal,
         action_spec=ctx.env.action_spec,
         task=ctx.env.task_name,
         entities=entity_keys(obs.data, plan.subgoals if plan is not None else (active.subgoal,)),

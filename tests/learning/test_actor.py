@@ -157,3 +157,24 @@ def test_training_resumes_after_a_kill(dataset: Path, tmp_path: Path) -> None:
     metrics = train(learner, str(dataset), out, seed=0, progress=False, log=lines.append)
     assert any(f"resumed at step {killed_at}" in line for line in lines), lines
     assert metrics["steps"] == killed_at + 10 and metrics["steps_this_run"] == 10
+
+
+def test_a_whole_task_actor_never_reads_the_subgoal(dataset: Path, tmp_path: Path, tiny: dict[str, Any]) -> None:
+    """The w/o Subtask ablation's actor: trained on the instruction only, and blind to which subgoal is active."""
+    from engine.types import ActRequest, Plan
+    from learning.actor import LearnedActor
+    from learning.lerobot import open_dataset
+    from learning.train import train
+
+    train({**tiny, "steps": 5, "conditioning": "task"}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    actor = LearnedActor.load(tmp_path / "t" / "checkpoint")
+    ds = open_dataset(dataset)
+    row = ds.frames.slice(0, 1).to_pylist()[0]
+    obs = {
+        k[len("observation.features.") :]: np.asarray(v) for k, v in row.items() if k.startswith("observation.features.") and v is not None
+    }
+    plan = Plan.from_texts(json.loads(row["request.plan"]))
+    base = {"instruction": "lift the brick", "observation": obs, "horizon": 16, "plan": plan.subgoals, "task": "lift_brick"}
+    a = actor.act(ActRequest(subgoal=None, subgoal_index=-1, **base))
+    b = actor.act(ActRequest(subgoal=plan.subgoals[2], subgoal_index=2, chunks_on_subgoal=3, **base))
+    np.testing.assert_array_equal(a, b)
