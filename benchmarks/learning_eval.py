@@ -35,6 +35,12 @@ VARIANTS: dict[str, list[str]] = {
     "skip_on_budget": ["loop.skills.recover.params.strategies.budget_exhausted=skip"],
     "skip_on_budget_4": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=4"],
     "skip_on_budget_8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8"],
+    # the paper's four-way ablation (§5.5), each a config group; no_subtask takes --task-checkpoint (an actor
+    # trained with learner.conditioning=task on the same data: the subgoal is neither shown nor learned)
+    "full": ["ablation=full"],
+    "no_verify": ["ablation=no_verify"],
+    "no_subtask": ["ablation=no_subtask"],
+    "one_chunk": ["ablation=one_chunk"],
 }
 
 
@@ -106,6 +112,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--note", default="", help="a line under the title (dataset, training)")
     p.add_argument("--override", nargs="*", default=[], help="extra config overrides for every run")
+    p.add_argument("--task-checkpoint", default=None, help="the whole-task actor for the no_subtask variant")
     args = p.parse_args()
     load_all()
     cfg = json.loads((Path(args.checkpoint) / "config.json").read_text())
@@ -123,7 +130,8 @@ def main() -> None:
         for variant in args.variants:
             if any(r["task"] == task and r["variant"] == variant for r in results):
                 continue
-            r = run_task(args.checkpoint, task, variant, range(args.start, args.start + args.seeds), args.override)
+            ckpt = args.task_checkpoint if variant == "no_subtask" and args.task_checkpoint else args.checkpoint
+            r = run_task(ckpt, task, variant, range(args.start, args.start + args.seeds), args.override)
             results.append(r)
             print(f"{task} {variant}: {r['successes']}/{r['episodes']} ({r['wall_s']}s)", flush=True)
             write(results, args.out, header)
