@@ -9,9 +9,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import absl.logging
 import pytest
 
-import absl.logging
 from engine.plugins import load_all
 
 # absl (imported by dm_control) creates a handler on the sys.stderr of the moment; the next logging.dictConfig
