@@ -25,23 +25,37 @@ def main() -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--note", default="")
     args = p.parse_args()
-    lines = ["# Collection and datasets", "", args.note, "", "| run | task | episodes | seeds | expert success | frames | wall s (episodes) | s / episode | recordings MiB |",
-             "|---|---|---:|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        "# Collection and datasets",
+        "",
+        args.note,
+        "",
+        "| run | task | episodes | seeds | expert success | frames | wall s (episodes) | s / episode | recordings MiB |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|",
+    ]
     for run in map(Path, args.runs):
         s = json.loads((run / "summary.json").read_text())
         eps = s["episodes"]
         frames = sum(e["env_steps"] for e in eps)
         wall = sum(e["wall_s"] for e in eps)
         seeds = f"{min(e['seed'] for e in eps)}–{max(e['seed'] for e in eps)}" if eps else "-"
-        lines.append(f"| `{run.name}` | {s['task']} | {len(eps)} | {seeds} | {100 * s['success_rate']:.1f}% | {frames} | {wall:.0f} | "
-                     f"{wall / max(len(eps), 1):.2f} | {du(run / 'recordings') / 2**20:.1f} |")
-    lines += ["", "| dataset | episodes | frames | tasks (subgoal texts) | size MiB | MiB per 1,000 episodes | build s | videos |", "|---|---:|---:|---:|---:|---:|---:|---|"]
+        lines.append(
+            f"| `{run.name}` | {s['task']} | {len(eps)} | {seeds} | {100 * s['success_rate']:.1f}% | {frames} | {wall:.0f} | "
+            f"{wall / max(len(eps), 1):.2f} | {du(run / 'recordings') / 2**20:.1f} |"
+        )
+    lines += [
+        "",
+        "| dataset | episodes | frames | tasks (subgoal texts) | size MiB | MiB per 1,000 episodes | build s | videos |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
     for ds in map(Path, args.datasets):
         info = json.loads((ds / "meta" / "info.json").read_text())
         size = du(ds) / 2**20
         videos = [k for k, f in info["features"].items() if f["dtype"] == "video"]
-        lines.append(f"| `{ds.name}` | {info['total_episodes']} | {info['total_frames']} | {info['total_tasks']} | {size:.1f} | "
-                     f"{1000 * size / max(info['total_episodes'], 1):.1f} | {info['embodiedskills']['built_s']} | {', '.join(videos) or 'none'} |")
+        lines.append(
+            f"| `{ds.name}` | {info['total_episodes']} | {info['total_frames']} | {info['total_tasks']} | {size:.1f} | "
+            f"{1000 * size / max(info['total_episodes'], 1):.1f} | {info['embodiedskills']['built_s']} | {', '.join(videos) or 'none'} |"
+        )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
