@@ -41,6 +41,9 @@ VARIANTS: dict[str, list[str]] = {
     "no_verify": ["ablation=no_verify"],
     "no_subtask": ["ablation=no_subtask"],
     "one_chunk": ["ablation=one_chunk"],
+    # conf/ablation/one_chunk.yaml sets `verifier.chunks: {}`, which Hydra *merges* into schedule.yaml's per-verb
+    # table instead of clearing it, so `one_chunk` still gives approach 3 chunks, grasp 2…; this deletes the table
+    "one_chunk_strict": ["ablation=one_chunk", "~verifier.chunks"],
 }
 
 
