@@ -13,6 +13,7 @@ defaults:
   - _self_
 
 seed: 0            # episode i uses seed + i
+fork: null        # TRACE@STEP: start every episode from the physics state a trace saved at env step STEP
 faults: []         # fault injection, e.g. [{kind: nan_chunk, at_chunk: 2}] (see engine/faults.py)
 
 run:
@@ -29,6 +30,13 @@ graph:
   format: mermaid  # mermaid | dot | svg | png | json
   out: null
   overlay: null    # a run or sweep dir: label transitions with visit counts from its traces
+  plan: false      # draw the task's plan (subgoals, the phases each passes through) beside the machine
+
+serve:             # `esk serve actor=expert|learned`: our actor behind the OpenPI websocket protocol
+  host: 127.0.0.1  # loopback unless you mean it (0.0.0.0 listens on every interface)
+  port: 8000       # 0: any free port (printed)
+  api_key_env: null  # name of an environment variable holding the API key clients must send
+  max_frame_mb: 64   # larger frames are refused
 
 report:
   dir: null        # `esk report DIR` sets it

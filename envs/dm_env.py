@@ -23,12 +23,13 @@ from dm_control.rl import control
 
 from engine.errors import InfraFailure
 from engine.types import ActionSpec, Observation
-from envs import predicates
+from envs import physical, predicates
 from envs.builtin import build_builtin
 from envs.perturb import perturb
 from envs.render import apply_render_quality, observation_settings
 from envs.scene import build_scene
 from envs.snapshot import Snapshotter
+from envs.state import EnvState, get_state, set_state
 from envs.task_spec import TaskSpec, task_entities, validate_task
 from envs.tasks import load_task
 from envs.world import Body, Region, WorldState
@@ -85,6 +86,7 @@ class ManipulationEnv:
         self._snap = Snapshotter(self._env.physics, self._binding.objects, self._binding.task.hand)
         self.action_spec = _action_spec(self._env.action_spec())
         self._robot = self._robot_model()
+        self._reach = _reach_solver(self._robot, spec)
         self._steps, self._episode, self._broken = 0, 0, False
         self._readers: list[tuple[str, Any]] = []
         self._initial: dict[str, Body] = {}
@@ -114,6 +116,36 @@ class ManipulationEnv:
         self._episode += 1
         self._initial = self._snap.bodies(self.physics)
         self._latched = set()
+        if self._reach is not None:
+            physical.check_reset(self, self._reach)  # what this seed sampled: on the table and reachable
+
+    def state(self) -> EnvState:
+        """The episode's state now (physics and counters), for replay and fork."""
+        return EnvState(get_state(self.physics), self._steps, [list(k) for k in sorted(self._latched)])
+
+    def state_recorder(self, trace_path: Any) -> Any:
+        """An observer saving :meth:`state` beside ``trace_path`` at every chunk boundary."""
+        from envs.states_file import StateRecorder
+
+        return StateRecorder(self, trace_path)
+
+    def saved_states(self, trace_path: Any) -> list[tuple[dict[str, Any], EnvState]]:
+        """The states a :meth:`state_recorder` saved beside ``trace_path``."""
+        from envs.states_file import read_states
+
+        return read_states(trace_path)
+
+    def restore(self, state: EnvState) -> None:
+        """Continue the current episode (reset with its seed first) from a saved :meth:`state`."""
+        set_state(self.physics, state.physics)
+        self._steps, self._broken = int(state.steps), False
+        self._latched = {tuple(k) for k in state.latched}  # type: ignore[misc]
+        restore = getattr(self._binding.task, "restore", None)
+        if restore is not None:
+            restore(self.physics, self._steps)
+        updater = self._env._observation_updater  # the composer env reads observables from physics here
+        updater.update()
+        self._obs = updater.get_observation()
 
     def sensors(self) -> dict[str, str]:
         """Entity name -> the prefix its sensors are keyed by in :meth:`observe` (``brick`` -> ``brick/``).
@@ -244,6 +276,15 @@ class ManipulationEnv:
     def close(self) -> None:
         """Release the simulator."""
         self._env.close()
+
+
+def _reach_solver(robot: RobotModel, spec: TaskSpec) -> Any:
+    """IK on this model for the reset checks of authored scenes (built-in tasks place their own props)."""
+    if spec.scene is None:
+        return None
+    from envs.reach import ReachSolver
+
+    return ReachSolver(robot)
 
 
 def _leaves(spec: TaskSpec) -> list[Any]:

@@ -26,6 +26,7 @@ from typing import Any
 from engine.app.config import Validated
 from engine.record.trace import TraceWriter
 from engine.registry import ACTORS, ENVS, PLANNERS, SCHEDULERS, VERIFIERS, Registry
+from engine.report.explain import FailureExplainer
 from engine.runtime.faults import FaultInjector, with_faults
 from engine.runtime.loop import AgentLoop, EpisodeResult
 from engine.runtime.wrappers import Timed, TimedEnv
@@ -58,6 +59,10 @@ def _make(registry: Registry[Any], v: Validated, slot: str, *args: Any) -> Any:
 def build_components(v: Validated) -> Components:
     """Instantiate env, scheduler, actor, verifier and planner from their registries."""
     env = _make(ENVS, v, "env", v.task)
+    if v.app.fork:
+        from engine.app.fork import ForkedEnv
+
+        env = ForkedEnv(env, v.app.fork)
     return Components(
         env=env,
         scheduler=_make(SCHEDULERS, v, "scheduler", v.compiled, v.app.seed),
@@ -163,12 +168,17 @@ def _one_episode(loop: AgentLoop, v: Validated, out_dir: Path, i: int) -> Episod
     path = out_dir / "traces" / f"episode_{i:04d}.jsonl"
     if trace_cfg.enabled:
         writer = TraceWriter(path, values=trace_cfg.values, inline_max=trace_cfg.inline_max)
+    explainer = FailureExplainer()
+    observers: list[Any] = [explainer, writer] if writer else [explainer]
+    if writer and hasattr(loop.env, "state_recorder"):
+        observers.append(loop.env.state_recorder(path))  # physics at every chunk boundary, for replay and fork
     try:
-        result = loop.run_episode(v.app.seed + i, episode=i, observers=[writer] if writer else [])
+        result = loop.run_episode(v.app.seed + i, episode=i, observers=observers)
     finally:
         if writer:
             writer.close()
     result.trace = str(path.relative_to(out_dir)) if writer else None
+    result.extra["failure"] = explainer.explain(result.success, result.reason)  # subgoal, code, evidence in words
     return result
 
 
