@@ -52,6 +52,8 @@ def save(ckpt_dir: Path, tensors: dict[str, torch.Tensor], config: dict[str, Any
 
 def load(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     """(tensors, config) of a checkpoint dir (or its model.safetensors); refuse pickles and torn pairs with a one-line error."""
+    if str(path) in ("", "???"):
+        raise ConfigError("actor.checkpoint", "missing", hint="actor.checkpoint=DIR/checkpoint, the dir `esk train` wrote")
     path = Path(path)
     ckpt_dir = path if path.is_dir() else path.parent
     if not path.exists():
