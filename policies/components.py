@@ -35,7 +35,7 @@ class OracleParams(_Params):
 class ScheduleParams(_Params):
     """Chunks per subgoal verb for the schedule verifier (no_verify / one_chunk ablations)."""
 
-    chunks: dict[str, PositiveInt] = Field({}, description="reference chunks per subgoal verb")
+    chunks: dict[str, PositiveInt] | None = Field(None, description="reference chunks per subgoal verb (null: every verb gets `default`)")
     default: PositiveInt = Field(2, description="reference chunks for verbs not listed")
     fill: bool = Field(False, description="share the episode's whole budget (max_steps // horizon chunks) in proportion")
     horizon: PositiveInt = Field(16, description="the actor's chunk length, for fill")
@@ -73,4 +73,4 @@ def make_oracle(params: OracleParams, env: Any) -> Any:
 @VERIFIERS.register("schedule", params=ScheduleParams, routes=("advance", "continue", "finish"))
 def make_schedule(params: ScheduleParams, env: Any) -> ScheduleVerifier:
     """Advance after a fixed number of chunks, judging nothing."""
-    return ScheduleVerifier(params.chunks, params.default, fill=params.fill, max_steps=getattr(env, "max_steps", 0), horizon=params.horizon)
+    return ScheduleVerifier(params.chunks or {}, params.default, fill=params.fill, max_steps=getattr(env, "max_steps", 0), horizon=params.horizon)

@@ -34,3 +34,14 @@ def test_loop_recovers_a_dropped_box_on_real_physics(loop: str) -> None:
     finally:
         c.env.close()
     assert result.success and result.stats["faults"] == {"drop_held": 1} and result.stats["routes"]["regrasp"] == 1
+
+
+def test_the_one_chunk_ablation_gives_every_subgoal_exactly_one_chunk() -> None:
+    """Before, ``verifier.chunks: {}`` merged into the schedule's per-verb table and subgoals got 2–3 chunks."""
+    from engine import build_loop
+
+    v = validated([*TOY, "ablation=one_chunk"])
+    assert v.params["verifier"].chunks is None and v.params["verifier"].default == 1
+    loop, _ = build_loop(v)
+    result = loop.run_episode(0)
+    assert result.stats["chunks"] == result.subgoals_total - result.stats["routes"].get("skip", 0)

@@ -6,7 +6,7 @@ defaults:
 ablation:
   name: one_chunk
 verifier:
-  chunks: {}
+  chunks: null      # null, not {}: Hydra merges a mapping into schedule.yaml's per-verb table, null replaces it
   default: 1
   fill: false
 loop:
