@@ -5,6 +5,8 @@ defaults:
 data: null        # the dataset dir
 out: null         # default: the Hydra run dir; rerun with the same dir to resume
 seed: 0
+algo: null        # learner=scheduler: sft (default) or grpo
+init: null        # algo=grpo: the SFT checkpoint to start from
 progress: null    # rich progress; false: none
 hydra:
   job: {name: esk-train, chdir: false}

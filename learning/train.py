@@ -275,9 +275,16 @@ def train_app(cfg: DictConfig) -> float:
     """``esk train``."""
     c = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(c, dict)
+    learner = c.get("learner") or {}
+    if learner.get("name") in ("verifier", "scheduler"):  # the agentic layer's learners (learning/agentic/train.py)
+        from learning.agentic.train import train_agentic
+
+        out = Path(c.get("out") or HydraConfig.get().runtime.output_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "train_config.yaml").write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
+        return train_agentic(c, out)
     if not c.get("data"):
         raise ConfigError("data", "no dataset given", hint="esk train learner=actor data=DIR (a dir written by `esk dataset build`)")
-    learner = c.get("learner") or {}
     if learner.get("name") != "actor":
         raise ConfigError("learner.name", f"unknown learner {learner.get('name')!r}", hint="learner=actor")
     out = Path(c.get("out") or HydraConfig.get().runtime.output_dir)
