@@ -26,7 +26,7 @@ import numpy as np
 
 from engine import ConfigError, EskError, read_trace, validate_config
 from engine.runtime.context import replay
-from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked, DecisionMade, SkillRan
+from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked
 
 #: The verifier's verdict classes: a subgoal is done, needs another chunk, or failed with a code.
 DONE, CONTINUE = "done", "continue"

@@ -390,7 +390,7 @@ def train_agentic(c: dict[str, Any], out: Path) -> float:
     name = learner.get("name")
     algo = c.get("algo") or "sft"
     seed = int(c.get("seed", 0))
-    log = lambda m: print(m, flush=True)  # noqa: E731
+    log = lambda m: print(m, flush=True)
     if algo == "grpo":
         if name != "scheduler":
             raise ConfigError("algo", "GRPO trains the scheduler only", hint="esk train learner=scheduler algo=grpo init=CHECKPOINT")
