@@ -336,6 +336,10 @@ def main() -> None:
     prog, *args = sys.argv
     flags = [a for a in args if a.startswith("-")]
     words = [a for a in args if not a.startswith("-")]
+    if words and words[0] == "export":  # the agentic layer's chat export (learning/agentic/chat.py)
+        from learning.agentic.chat import main as export_main
+
+        return export_main(words[1:], flags)
     if not words or words[0] != "build":
         if "--help" in flags or "-h" in flags:
             sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true] [fps=25] [codec=libx264]\n")

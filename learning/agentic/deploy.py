@@ -41,7 +41,14 @@ def build_net(config: dict[str, Any], tensors: dict[str, Any] | None = None, pat
     """The classifier a checkpoint config describes (weights loaded when ``tensors`` is given)."""
     from learning.agentic.nets import Classifier
 
-    net = Classifier(config["feat_dim"], len(config["classes"]), hidden=config["hidden"], layers=config["layers"], vocab=len(config.get("vocab") or []), text_dim=config.get("text_dim", 32))
+    net = Classifier(
+        config["feat_dim"],
+        len(config["classes"]),
+        hidden=config["hidden"],
+        layers=config["layers"],
+        vocab=len(config.get("vocab") or []),
+        text_dim=config.get("text_dim", 32),
+    )
     if tensors is not None:
         try:
             net.load_state_dict({k[len("net.") :]: v for k, v in tensors.items() if k.startswith("net.")})
@@ -120,7 +127,17 @@ class Proposal:
 class LearnedScheduler:
     """``propose(view)`` from a learned-scheduler checkpoint: Ψ → a decision label (masked or not)."""
 
-    def __init__(self, net: Any, config: dict[str, Any], compiled: Any, *, mask: bool = True, sample: bool = False, temperature: float = 1.0, seed: int = 0) -> None:
+    def __init__(
+        self,
+        net: Any,
+        config: dict[str, Any],
+        compiled: Any,
+        *,
+        mask: bool = True,
+        sample: bool = False,
+        temperature: float = 1.0,
+        seed: int = 0,
+    ) -> None:
         self.net, self.config = net, config
         self.encoder = PsiEncoder(**config["encoder"])
         self.compiled = compiled
@@ -130,7 +147,17 @@ class LearnedScheduler:
         self.reset(seed)
 
     @classmethod
-    def load(cls, path: str | Path, compiled: Any, *, mask: bool = True, sample: bool = False, temperature: float = 1.0, seed: int = 0, threads: int = 1) -> LearnedScheduler:
+    def load(
+        cls,
+        path: str | Path,
+        compiled: Any,
+        *,
+        mask: bool = True,
+        sample: bool = False,
+        temperature: float = 1.0,
+        seed: int = 0,
+        threads: int = 1,
+    ) -> LearnedScheduler:
         """Load a checkpoint dir written by ``esk train learner=scheduler``; it must have been trained on this loop's decisions."""
         import torch
 
@@ -139,7 +166,11 @@ class LearnedScheduler:
         trained = config["encoder"]
         for key in ("labels", "phases", "kinds"):
             if here[key] != trained[key]:
-                raise ConfigError("scheduler.checkpoint", f"the checkpoint was trained on a loop with other {key} ({trained[key][:4]}…)", hint="deploy it on the loop it was trained on")
+                raise ConfigError(
+                    "scheduler.checkpoint",
+                    f"the checkpoint was trained on a loop with other {key} ({trained[key][:4]}…)",
+                    hint="deploy it on the loop it was trained on",
+                )
         torch.set_num_threads(int(threads))
         return cls(build_net(config, tensors, path), config, compiled, mask=mask, sample=sample, temperature=temperature, seed=seed)
 

@@ -117,7 +117,15 @@ def _words(text: str) -> list[str]:
 class PsiEncoder:
     """Ψ (a dict) → a fixed-length vector; labels are the loop's decisions (``run:<skill>``, ``advance``, ``finish``)."""
 
-    def __init__(self, labels: Sequence[str], phases: Sequence[str], kinds: Sequence[str], routes: Sequence[str], budgets: Sequence[str], codes: Sequence[str]) -> None:
+    def __init__(
+        self,
+        labels: Sequence[str],
+        phases: Sequence[str],
+        kinds: Sequence[str],
+        routes: Sequence[str],
+        budgets: Sequence[str],
+        codes: Sequence[str],
+    ) -> None:
         self.labels, self.phases, self.kinds = list(labels), list(phases), list(kinds)
         self.routes, self.budgets, self.codes = list(routes), list(budgets), list(codes)
         self._label = {x: i for i, x in enumerate(self.labels)}
@@ -126,17 +134,43 @@ class PsiEncoder:
     def of_loop(cls, compiled: Any, codes: Sequence[str] = ()) -> PsiEncoder:
         """The layout of a compiled loop (its skills, phases, artifact kinds, routes and budgets)."""
         labels = [f"run:{s}" for s in sorted(compiled.skills)] + ["advance", "finish"]
-        return cls(labels, list(compiled.order), sorted(compiled.spec.artifacts), sorted(compiled.routes), sorted(compiled.budgets), sorted(set(codes)))
+        return cls(
+            labels,
+            list(compiled.order),
+            sorted(compiled.spec.artifacts),
+            sorted(compiled.routes),
+            sorted(compiled.budgets),
+            sorted(set(codes)),
+        )
 
     def config(self) -> dict[str, Any]:
         """What a checkpoint stores to rebuild this encoder."""
-        return {"labels": self.labels, "phases": self.phases, "kinds": self.kinds, "routes": self.routes, "budgets": self.budgets, "codes": self.codes}
+        return {
+            "labels": self.labels,
+            "phases": self.phases,
+            "kinds": self.kinds,
+            "routes": self.routes,
+            "budgets": self.budgets,
+            "codes": self.codes,
+        }
 
     @property
     def dim(self) -> int:
         """Length of a feature row."""
         L, R, C = len(self.labels), len(self.routes) + 1, len(self.codes) + 1
-        return len(self.phases) + 2 * len(self.kinds) + L + R + C + HISTORY * (L + 1 + len(OUTCOMES)) + len(ERROR_KINDS) + 1 + C + len(self.budgets) + 4
+        return (
+            len(self.phases)
+            + 2 * len(self.kinds)
+            + L
+            + R
+            + C
+            + HISTORY * (L + 1 + len(OUTCOMES))
+            + len(ERROR_KINDS)
+            + 1
+            + C
+            + len(self.budgets)
+            + 4
+        )
 
     def label_index(self, label: str) -> int:
         """Index of a decision label (``-1`` when the loop has no such decision)."""
@@ -198,5 +232,7 @@ class PsiEncoder:
         done = sum(p.get("status") == "done" for p in plan)
         sub = ctx.get("subgoal") or {}
         index = sub.get("index", -1) if isinstance(sub, dict) else -1
-        parts.append(np.array([done / n, (index + 1) / n, float(bool(plan)), float(any(p.get("status") in ("pending", "active") for p in plan))]))
+        parts.append(
+            np.array([done / n, (index + 1) / n, float(bool(plan)), float(any(p.get("status") in ("pending", "active") for p in plan))])
+        )
         return np.concatenate(parts).astype(np.float32)

@@ -44,4 +44,12 @@ def make_learned_scheduler(params: LearnedSchedulerParams, compiled: Any, seed: 
     """The learned scheduler over Ψ."""
     from learning.agentic.deploy import LearnedScheduler
 
-    return LearnedScheduler.load(params.checkpoint, compiled, mask=params.mask, sample=params.sample, temperature=params.temperature, seed=seed, threads=params.threads)
+    return LearnedScheduler.load(
+        params.checkpoint,
+        compiled,
+        mask=params.mask,
+        sample=params.sample,
+        temperature=params.temperature,
+        seed=seed,
+        threads=params.threads,
+    )

@@ -119,7 +119,9 @@ def _trace(path: Path) -> Any:
     try:
         return read_trace(path)
     except (EskError, OSError, ValueError) as e:
-        raise ConfigError(str(path), f"trace: unreadable ({str(e).splitlines()[0][:120]})", hint="delete it or rerun that episode") from None
+        raise ConfigError(
+            str(path), f"trace: unreadable ({str(e).splitlines()[0][:120]})", hint="delete it or rerun that episode"
+        ) from None
 
 
 def _obs_data(value: Any) -> dict[str, np.ndarray]:
@@ -172,11 +174,22 @@ def verifier_samples(path: Path) -> list[VerifierSample]:
 def scheduler_samples(path: Path, compiled: Any, scheduler: str = "") -> list[SchedulerSample]:
     """Every proposal of one trace with Ψ rebuilt by the loop's own context builder; refused ones carry their code."""
     tr = _trace(path)
-    blocked = {ev.step: ev.code for ev in tr.events if isinstance(ev, DecisionBlocked) and not ev.code.startswith("chunk_")}  # chunk blocks are R_act's
+    blocked = {
+        ev.step: ev.code for ev in tr.events if isinstance(ev, DecisionBlocked) and not ev.code.startswith("chunk_")
+    }  # chunk blocks are R_act's
     out = []
     for ctx, ev in replay(compiled, [tr.header, *tr.events]):
         out.append(
-            SchedulerSample(str(path), ev.step, ctx, list(ev.admissible), dict(ev.decision), decision_label(ev.decision), blocked.get(ev.step), scheduler)
+            SchedulerSample(
+                str(path),
+                ev.step,
+                ctx,
+                list(ev.admissible),
+                dict(ev.decision),
+                decision_label(ev.decision),
+                blocked.get(ev.step),
+                scheduler,
+            )
         )
     return out
 
@@ -236,7 +249,11 @@ def samples_from_runs(runs: Iterable[str | Path], components: Iterable[str] = ("
     for run_dir, path in pairs:
         if run_dir not in compiled_of:
             cfg = run_config(run_dir)
-            compiled_of[run_dir] = (validate_config(cfg).compiled, str((cfg.get("scheduler") or {}).get("name", "")), list(cfg["task"].get("plan", [])))
+            compiled_of[run_dir] = (
+                validate_config(cfg).compiled,
+                str((cfg.get("scheduler") or {}).get("name", "")),
+                list(cfg["task"].get("plan", [])),
+            )
         compiled, sched, template = compiled_of[run_dir]
         if "verifier" in want:
             out["verifier"].extend(verifier_samples(path))
@@ -254,4 +271,6 @@ def samples_from_runs(runs: Iterable[str | Path], components: Iterable[str] = ("
 def iter_json(samples: Iterable[SchedulerSample]) -> Iterator[str]:
     """Scheduler samples as JSON lines (Ψ is JSON-ready)."""
     for s in samples:
-        yield json.dumps({"step": s.step, "context": s.context, "decision": s.decision, "label": s.label, "blocked": s.blocked}, default=str)
+        yield json.dumps(
+            {"step": s.step, "context": s.context, "decision": s.decision, "label": s.label, "blocked": s.blocked}, default=str
+        )

@@ -47,7 +47,9 @@ def split_episodes(episodes: list[str], fraction: float, seed: int) -> tuple[set
 class Fit:
     """One supervised run: net, AdamW, resume, TensorBoard, periodic eval and atomic checkpoints."""
 
-    def __init__(self, net: Any, learner: dict[str, Any], out: Path, config: dict[str, Any], norm: dict[str, np.ndarray], seed: int, log: Any) -> None:
+    def __init__(
+        self, net: Any, learner: dict[str, Any], out: Path, config: dict[str, Any], norm: dict[str, np.ndarray], seed: int, log: Any
+    ) -> None:
         import torch
 
         from learning import checkpoint as ck
@@ -63,7 +65,11 @@ class Fit:
         if state is not None:
             old = json.loads(str(state["config"]))
             if old.get("feat_dim") != config["feat_dim"] or old.get("classes") != config["classes"] or old.get("data") != config["data"]:
-                raise ConfigError(str(self.ck_dir / ck.STATE), "data: the run dir holds a checkpoint of other data or another model", hint="use a new out dir, or learner.resume=false")
+                raise ConfigError(
+                    str(self.ck_dir / ck.STATE),
+                    "data: the run dir holds a checkpoint of other data or another model",
+                    hint="use a new out dir, or learner.resume=false",
+                )
             net.load_state_dict(state["net"])
             self.opt.load_state_dict(state["optimizer"])
             torch.set_rng_state(state["torch_rng"])
@@ -146,7 +152,11 @@ def _write_metrics(out: Path, metrics: dict[str, Any]) -> None:
 
 def verifier_arrays(samples: list[VerifierSample], encoder: VerifierEncoder, vocab: Any) -> tuple[np.ndarray, np.ndarray]:
     """Features and subgoal word ids of verifier samples (the deployed verifier's code path)."""
-    x = np.stack([encoder(s.observation, s.subgoal, s.plan, s.subgoal_index, s.chunks_on_subgoal) for s in samples]) if samples else np.zeros((0, encoder.dim), np.float32)
+    x = (
+        np.stack([encoder(s.observation, s.subgoal, s.plan, s.subgoal_index, s.chunks_on_subgoal) for s in samples])
+        if samples
+        else np.zeros((0, encoder.dim), np.float32)
+    )
     ids = np.stack([vocab.ids(s.subgoal, 8) for s in samples]) if samples else np.zeros((0, 8), np.int64)
     return x, ids
 
@@ -193,7 +203,14 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
         "eval_episodes": sorted(eval_eps),
         "learner": learner,
     }
-    net = Classifier(config["feat_dim"], len(classes), hidden=config["hidden"], layers=config["layers"], vocab=len(vocab.tokens), text_dim=config["text_dim"])
+    net = Classifier(
+        config["feat_dim"],
+        len(classes),
+        hidden=config["hidden"],
+        layers=config["layers"],
+        vocab=len(vocab.tokens),
+        text_dim=config["text_dim"],
+    )
     fit = Fit(net, learner, out, config, {"f_mean": f_mean, "f_std": f_std}, seed, log)
     xt, it, yt = torch.from_numpy(xn), torch.from_numpy(ids), torch.from_numpy(y)
 
@@ -211,7 +228,9 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
         net.train()
         return value
 
-    log(f"verifier samples: {len(samples)} calls ({len(tr)} train, {len(ev)} eval), {x.shape[1]} features, classes {dict(Counter(s.label for s in samples))}")
+    log(
+        f"verifier samples: {len(samples)} calls ({len(tr)} train, {len(ev)} eval), {x.shape[1]} features, classes {dict(Counter(s.label for s in samples))}"
+    )
     train_s = fit.run(len(tr), loss_on, evaluate)
     net.eval()
     with torch.no_grad():
@@ -233,7 +252,9 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
         "checkpoint": str(fit.ck_dir),
     }
     _write_metrics(out, metrics)
-    log(f"trained {fit.step} steps in {train_s:.0f}s: accuracy train {metrics['train_accuracy']}, held-out {metrics['eval_accuracy']} → {fit.ck_dir}")
+    log(
+        f"trained {fit.step} steps in {train_s:.0f}s: accuracy train {metrics['train_accuracy']}, held-out {metrics['eval_accuracy']} → {fit.ck_dir}"
+    )
     return metrics
 
 
@@ -265,7 +286,9 @@ def scheduler_data(runs: list[str], codes: list[str] | None = None) -> tuple[lis
     if not samples:
         raise ConfigError("data", "no scheduler decisions in the traces")
     compiled = validate_config(run_config(run_traces(runs)[0][0])).compiled
-    seen = {str(e.get("code")) for s in samples for e in s.context.get("errors", [])} | {str((s.context.get("artifacts", {}).get("verification") or {}).get("summary", {}).get("failure")) for s in samples}
+    seen = {str(e.get("code")) for s in samples for e in s.context.get("errors", [])} | {
+        str((s.context.get("artifacts", {}).get("verification") or {}).get("summary", {}).get("failure")) for s in samples
+    }
     encoder = PsiEncoder.of_loop(compiled, codes if codes is not None else sorted(c for c in seen if c not in ("None", "")))
     return samples, encoder
 
@@ -304,7 +327,11 @@ def train_scheduler(learner: dict[str, Any], data: Any, out: Path, seed: int = 0
     pos_ok = np.array([s.blocked is None and s.scheduler in teachers and encoder.label_index(s.label) >= 0 for s in samples], dtype=bool)
     neg_ok = np.array([s.blocked is not None and encoder.label_index(s.label) >= 0 for s in samples], dtype=bool)
     if not pos_ok.any():
-        raise ConfigError("learner.teachers", f"no decisions by {sorted(teachers)} in the traces", hint="collect with scheduler=rule, or set learner.teachers")
+        raise ConfigError(
+            "learner.teachers",
+            f"no decisions by {sorted(teachers)} in the traces",
+            hint="collect with scheduler=rule, or set learner.teachers",
+        )
     x, m, y = scheduler_arrays(samples, encoder)
     cap = learner.get("episodes")
     eps = sorted({s.episode for s, ok in zip(samples, pos_ok, strict=True) if ok})
@@ -356,7 +383,9 @@ def train_scheduler(learner: dict[str, Any], data: Any, out: Path, seed: int = 0
         net.train()
         return value
 
-    log(f"scheduler samples: {len(samples)} proposals ({len(tr_pos)} train, {len(ev)} eval, {len(tr_neg)} blocked negatives), Ψ → {encoder.dim} features, {len(encoder.labels)} decisions")
+    log(
+        f"scheduler samples: {len(samples)} proposals ({len(tr_pos)} train, {len(ev)} eval, {len(tr_neg)} blocked negatives), Ψ → {encoder.dim} features, {len(encoder.labels)} decisions"
+    )
     train_s = fit.run(len(tr_pos), loss_on, evaluate)
     net.eval()
     metrics = {
@@ -395,7 +424,9 @@ def train_agentic(c: dict[str, Any], out: Path) -> float:
         if name != "scheduler":
             raise ConfigError("algo", "GRPO trains the scheduler only", hint="esk train learner=scheduler algo=grpo init=CHECKPOINT")
         if not c.get("init"):
-            raise ConfigError("init", "GRPO starts from an SFT checkpoint", hint="esk train learner=scheduler algo=grpo init=DIR/checkpoint")
+            raise ConfigError(
+                "init", "GRPO starts from an SFT checkpoint", hint="esk train learner=scheduler algo=grpo init=DIR/checkpoint"
+            )
         from learning.agentic.grpo import train_grpo
 
         metrics = train_grpo(learner, str(c["init"]), out, seed=seed, log=log)
@@ -403,6 +434,8 @@ def train_agentic(c: dict[str, Any], out: Path) -> float:
     if algo != "sft":
         raise ConfigError("algo", f"unknown algo {algo!r}", hint="sft or grpo")
     if not c.get("data"):
-        raise ConfigError("data", "no run dirs given", hint=f"esk train learner={name} data=RUN_DIR[,RUN_DIR...] (dirs written by esk run / esk collect)")
+        raise ConfigError(
+            "data", "no run dirs given", hint=f"esk train learner={name} data=RUN_DIR[,RUN_DIR...] (dirs written by esk run / esk collect)"
+        )
     metrics = LEARNERS[name](learner, c["data"], out, seed=seed, log=log)
     return float(metrics.get("eval_accuracy") or (metrics.get("eval") or {}).get("agreement_masked") or 0.0)
