@@ -27,7 +27,7 @@ grpo:                   # algo=grpo init=CHECKPOINT
   kl: 0.02              # β of the KL to the SFT model (0: none)
   mask: false           # roll out unmasked (the guards block what is not admissible) or masked
   temperature: 1.0
-  blocked_penalty: 0.05 # subtracted from the return per blocked decision
+  blocked_penalty: 0.5  # times the share of decisions the guards blocked, subtracted from the return
   step_penalty: 0.0     # per scheduler decision
   eval_seeds: [100000, 100001, 100002, 100003, 100004, 100005, 100006, 100007]
   eval_every: 5

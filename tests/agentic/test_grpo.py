@@ -1,0 +1,100 @@
+"""GRPO: group-normalized advantages, zero loss on decisions that are not the scheduler's own (a constructed batch),
+and a tiny real run through the loop whose checkpoint loads back as `scheduler=learned`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from learning.agentic.grpo import Batch, group_advantages, grpo_loss, train_grpo
+from learning.agentic.nets import Classifier
+from learning.agentic.train import train_scheduler
+from tests.agentic.conftest import DROP, TINY_SCHED, run_into
+
+
+def _batch(n: int = 12, f: int = 6, labels: int = 4, seed: int = 0) -> Batch:
+    rng = np.random.default_rng(seed)
+    mask = rng.random((n, labels)) < 0.6
+    mask[np.arange(n), 0] = True
+    return Batch(
+        x=rng.normal(size=(n, f)).astype(np.float32),
+        mask=mask,
+        action=np.zeros(n, dtype=np.int64),
+        old_logp=np.full(n, -1.2, dtype=np.float32),
+        adv=rng.normal(size=n).astype(np.float32),
+        own=np.zeros(n, dtype=bool),
+    )
+
+
+def test_group_advantages_are_normalized_within_groups() -> None:
+    returns = np.array([1.0, 0.0, 1.0, 0.0, -3.0, 5.0, 2.0, 2.0, 9.0])
+    groups = np.array([0, 0, 0, 0, 1, 1, 1, 1, 1])
+    valid = np.array([True, True, True, True, True, True, True, True, False])  # the last one had an infra failure
+    adv = group_advantages(returns, groups, valid)
+    for g in (0, 1):
+        a = adv[(groups == g) & valid]
+        assert abs(a.mean()) < 1e-9 and abs(a.std() - 1.0) < 1e-3
+    assert adv[-1] == 0.0  # excluded: no advantage, and its return does not move the group's statistics
+    np.testing.assert_allclose(adv[4:8], group_advantages(returns[4:8], groups[4:8], valid[4:8]))
+    assert (group_advantages(np.ones(4), np.zeros(4, int), np.ones(4, bool)) == 0).all()  # equal returns: no signal
+
+
+def test_loss_is_zero_on_decisions_that_are_not_the_schedulers() -> None:
+    torch.manual_seed(0)
+    net, ref = Classifier(6, 4, hidden=8), Classifier(6, 4, hidden=8)
+    b = _batch()
+    loss, stats = grpo_loss(net, ref, b, clip=0.2, kl=0.1, masked=True)
+    loss.backward()
+    assert loss.item() == 0.0 and stats["own"] == 0
+    assert all(p.grad is None or float(p.grad.abs().max()) == 0.0 for p in net.parameters())
+    # With some own rows, the loss depends on those rows only: changing the others' advantages changes nothing.
+    b.own[:5] = True
+    l1, _ = grpo_loss(net, ref, b, clip=0.2, kl=0.1, masked=True)
+    b.adv[5:] = 100.0
+    b.x[5:] += 3.0
+    l2, _ = grpo_loss(net, ref, b, clip=0.2, kl=0.1, masked=True)
+    assert float(l1) != 0.0 and abs(float(l1) - float(l2)) < 1e-7
+    # The clipped objective: a positive advantage with the ratio far above 1 + clip gives no gradient.
+    b2 = _batch(n=1)
+    b2.own[:] = True
+    b2.adv[:] = 1.0
+    b2.old_logp[:] = -50.0
+    net.zero_grad()
+    l3, stats3 = grpo_loss(net, None, b2, clip=0.2, kl=0.0, masked=False)
+    l3.backward()
+    assert stats3["clipped"] == 1.0 and all(float(p.grad.abs().max()) == 0.0 for p in net.parameters() if p.grad is not None)
+
+
+def test_grpo_runs_through_the_loop_and_loads_back(tmp_path: Path, toy_runs: dict[str, Path]) -> None:
+    sft = tmp_path / "sft"
+    train_scheduler({**TINY_SCHED, "steps": 20, "episodes": 1}, [str(toy_runs["clean"])], sft, seed=0, log=lambda _: None)
+    learner = {
+        **TINY_SCHED,
+        "grpo": {
+            "overrides": ["+experiment=toy", "loop.budgets.steps=80", DROP],
+            "seeds": [1, 2],
+            "groups": 2,
+            "group_size": 3,
+            "iterations": 1,
+            "epochs": 1,
+            "kl": 0.05,
+            "mask": False,
+            "eval_seeds": [100000],
+            "eval_every": 1,
+        },
+    }
+    m = train_grpo(learner, str(sft / "checkpoint"), tmp_path / "grpo", seed=0, log=lambda _: None)
+    assert m["rollout_episodes"] == 6 and 0.0 <= m["success_masked"] <= 1.0
+    assert (tmp_path / "grpo" / "curve.json").is_file()
+    run_into(
+        tmp_path / "run",
+        [
+            "+experiment=toy",
+            "scheduler=learned",
+            f"scheduler.checkpoint={tmp_path / 'grpo' / 'checkpoint'}",
+            "run.episodes=1",
+            "seed=100001",
+        ],
+    )
