@@ -96,7 +96,7 @@ def test_learned_verifier_reads_only_its_request(toy_runs: dict[str, Path], tmp_
     assert ver.needs_world is False
     from learning.agentic.samples import verifier_samples
 
-    s = verifier_samples(sorted((toy_runs["drop"] / "traces").glob("*.jsonl"))[0])[0]
+    s = verifier_samples(min((toy_runs["drop"] / "traces").glob("*.jsonl")))[0]
     x, ids = ver.inputs(s.observation, s.subgoal, s.plan, s.subgoal_index, s.chunks_on_subgoal)
     assert x.shape == (1, ver.config["feat_dim"]) and np.isfinite(x).all() and ids.shape == (1, 8)
 
