@@ -19,7 +19,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from engine import AgentLoop, TraceWriter, build_components, load_all, validate_config
+from engine import TraceWriter, build_loop, load_all, validate_config
 from engine.app.cli import CONFIG
 from learning.record import Recorder, RecordingActor, RecordingEnv
 
@@ -55,11 +55,13 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
         "collect": True,
     }
     if todo:
-        c = build_components(v)
+        loop, c = build_loop(v)
         recorder = Recorder()
-        env = RecordingEnv(c.env, recorder)
-        actor = RecordingActor(c.actor, recorder, c.env) if c.actor is not None else None
-        loop = AgentLoop(v.compiled, env, c.scheduler, actor=actor, verifier=c.verifier, planner=c.planner, faults=c.faults)
+        # innermost: the env records what was executed, the actor what it was asked (wrappers keep ``.inner``)
+        loop.env.inner = RecordingEnv(loop.env.inner, recorder)
+        actor = loop.components.get("actor")
+        if actor is not None:
+            actor.inner = RecordingActor(actor.inner, recorder, c.env)
         try:
             for i in todo:
                 t0 = time.perf_counter()

@@ -1,6 +1,6 @@
 """Record what the actor was given and what the env executed, as the loop runs (``esk collect``).
 
-:class:`RecordingActor` wraps any actor and keeps every live :class:`~engine.components.ActRequest` (all
+:class:`RecordingActor` wraps any actor and keeps every live :class:`~engine.types.ActRequest` (all
 fields but the privileged ``world``) with the chunk it answered. :class:`RecordingEnv` wraps the env and keeps
 one *frame* per executed control step: the observation before the action and the action. A frame's
 request fields are those of the request whose chunk it executes; the first frame of a chunk holds that very
@@ -141,13 +141,17 @@ class RecordingEnv:
             self.inner.step(action)
             return
         r = len(ep.requests) - 1
-        obs = ep.request_obs[r] if ep._fresh else {k: np.array(v, copy=True) for k, v in self.inner.observe().items()}
+        obs = ep.request_obs[r] if ep._fresh else {k: np.array(v, copy=True) for k, v in _data(self.inner.observe()).items()}
         ep._fresh = False
         ep.frame_obs.append(obs)
         ep.frame_actions.append(np.array(action, dtype=np.float32))
         ep.frame_steps.append(int(self.inner.steps))
         ep.frame_request.append(r)
         self.inner.step(action)
+
+
+def _data(observation: Any) -> Mapping[str, np.ndarray]:
+    return getattr(observation, "data", observation)  # an Observation (stamped) or a plain mapping
 
 
 def load_recording(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-from engine.runtime.components import ActiveSubgoal, ActRequest, Observation, Subgoal
 from engine.errors import InfraFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
+from engine.types import ActiveSubgoal, Observation, Subgoal
 
 
 @SKILLS.register("execute_chunk")
@@ -19,7 +19,7 @@ def execute_chunk(ctx: SkillContext) -> None:
     obs: Observation = ctx.read("observation")
     plan = ctx.read("plan")
     horizon = int(ctx.params.get("horizon") or getattr(ctx.actor, "horizon", 16))
-    request = ActRequest(
+    request = ctx.request(
         instruction=ctx.instruction,
         subgoal=None if ctx.params.get("conditioning", "subgoal") == "task" else active.subgoal,
         observation=obs.data,
@@ -32,8 +32,8 @@ def execute_chunk(ctx: SkillContext) -> None:
         task=ctx.env.task_name,
         entities=entity_keys(obs.data, plan.subgoals if plan is not None else (active.subgoal,)),
     )
-    actions = ctx.actor.act(request)
-    ctx.write("execution_report", ctx.act(actions))
+    reply = ctx.actor.act(request)
+    ctx.write("execution_report", ctx.act(reply, request))
 
 
 def entity_keys(observation: Mapping[str, object], subgoals: Iterable[Subgoal]) -> dict[str, tuple[str, ...]]:

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked
 from engine.app.runner import build_loop
-from tests.conftest import validated
+from engine.runtime.events import ArtifactWritten, ChunkExecuted, DecisionBlocked
+from tests.helpers import validated
 
 
 def episode(task: str, fault: str, seed: int = 0) -> tuple[Any, list[Any], list[np.ndarray]]:

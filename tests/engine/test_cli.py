@@ -3,35 +3,19 @@
 from __future__ import annotations
 
 import ast
-import contextlib
-import io
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from hydra.core.global_hydra import GlobalHydra
 
-from engine.app.cli import main
 from engine.record.trace import read_trace
+from tests.helpers import esk
 
 ROOT = Path(__file__).resolve().parents[2]
 ESK = str(Path(sys.executable).parent / "esk")
 TOY = ["+experiment=toy"]
-
-
-def esk(*args: str) -> tuple[int, str, str]:
-    """Run ``esk ARGS`` in-process; return (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            main(list(args))
-        except SystemExit as e:
-            code = int(e.code or 0)
-    GlobalHydra.instance().clear()
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_check_prints_the_contract_table() -> None:
@@ -45,7 +29,7 @@ ERRORS = {
     ("run.episodes=abc",): "esk: config error: run.episodes: Input should be a valid integer, unable to parse string as an integer (got 'abc')",
     ("run.epsiodes=3",): "esk: config error: run.epsiodes: unknown key; did you mean 'episodes'? to add a new key use +run.epsiodes=VALUE",
     ("task=lift_brik",): "esk: config error: task: unknown option 'lift_brik'; did you mean 'lift_brick'?",
-    ("loop.phases.execute.skills=[verify_progress]",): "esk: config error: loop.phases.execute.skills[0]: skill 'verify_progress' is declared for phase verify, not 'execute'; move it to loop.phases.verify.skills",
+    ("loop.skills.execute_chunk.reads=[subgoal,observation,readiness,verification]",): "esk: config error: loop.skills.execute_chunk.reads[3]: skill 'execute_chunk' in phase 'execute' reads 'verification', which no skill can have produced on some path into 'execute' (it is written only in verify); move the read to loop.skills.execute_chunk.optional",
     ("loop.routes.advance.to=nowhere",): "esk: config error: loop.routes.advance.to: unknown phase 'nowhere'",
     ("~loop.routes.reobserve",): "esk: config error: loop.skills.check_readiness.failures.robot_state_invalid.route: unknown route 'reobserve'; did you mean 'recover'?",
     ("loop.skills.execute_chunk.fn=execute_chunks",): "esk: config error: loop.skills.execute_chunk.fn: unknown skill 'execute_chunks'; did you mean 'execute_chunk'?",
@@ -64,6 +48,12 @@ def test_invalid_config_is_one_line_exit_2(args: tuple[str, ...]) -> None:
     assert err.startswith(ERRORS[args]), err
 
 
+def test_producer_order_advice_fixes_it() -> None:
+    """Before this check the loop compiled and every run ended 'stuck' with 0 env steps."""
+    assert esk("check", "loop.skills.execute_chunk.reads=[subgoal,observation,readiness,verification]")[0] == 2
+    assert esk("check", "loop.skills.execute_chunk.optional=[plan,verification]")[0] == 0
+
+
 @pytest.mark.parametrize(("bad", "hint", "good"), [("run.epsiodes=3", "'episodes'", "run.episodes=3"), ("task=lift_brik", "'lift_brick'", "task=lift_brick"), ("scheduler=rul", "'rule'", "scheduler=rule")])
 def test_following_the_hint_fixes_it(bad: str, hint: str, good: str) -> None:
     code, _, err = esk("check", bad)
@@ -73,7 +63,8 @@ def test_following_the_hint_fixes_it(bad: str, hint: str, good: str) -> None:
 
 def test_unknown_verb() -> None:
     code, _, err = esk("chek")
-    assert code == 2 and err == "esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report\n"
+    # built-in verbs first, then those of installed packages (esk collect, dataset, train…)
+    assert code == 2 and err.startswith("esk: unknown verb 'chek'; did you mean 'check'?; verbs: check, graph, run, report") and err.count("\n") == 1
 
 
 def test_engine_imports_no_heavy_dependency() -> None:

@@ -15,9 +15,9 @@ def test_observe_reads_the_physics_now_not_the_last_step() -> None:
     try:
         env.reset(0)
         env.step(np.zeros(9))
-        before = env.observe()["brick/position"]
+        before = env.observe().data["brick/position"]
         assert env.perturb("push", object="brick", delta=[0.05, 0.0, 0.0])
-        after = env.observe()["brick/position"]
+        after = env.observe().data["brick/position"]
         assert after[0] - before[0] > 0.04
     finally:
         env.close()
@@ -30,13 +30,13 @@ def test_observations_carry_region_poses_and_vision_ones_no_poses() -> None:
     vis = make_env("put_box_in_zone", vision=True, image_size=64)
     try:
         feats.reset(1)
-        obs = feats.observe()
+        obs = feats.observe().data
         region = feats.world().regions["green_zone"]
         np.testing.assert_allclose(obs["green_zone/center"], region.center)
         np.testing.assert_allclose(obs["green_zone/half"], region.half)
         assert "red_box/position" in obs
         vis.reset(1)
-        vobs = vis.observe()
+        vobs = vis.observe().data
         assert vobs["front_close"].shape == (64, 64, 3) and vobs["front_close"].dtype == np.uint8
         pose_like = [k for k in vobs if k.startswith(("red_box/", "green_zone/"))]
         assert pose_like == []  # no object or region pose: the policy must find them in pixels
