@@ -55,7 +55,7 @@ def test_loss_is_zero_on_decisions_that_are_not_the_schedulers() -> None:
     b.adv[5:] = 100.0
     b.x[5:] += 3.0
     l2, _ = grpo_loss(net, ref, b, clip=0.2, kl=0.1, masked=True)
-    assert float(l1) != 0.0 and abs(float(l1) - float(l2)) < 1e-7
+    assert l1.item() != 0.0 and abs(l1.item() - l2.item()) < 1e-7
     # The clipped objective: a positive advantage with the ratio far above 1 + clip gives no gradient.
     b2 = _batch(n=1)
     b2.own[:] = True

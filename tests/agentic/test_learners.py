@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
-from engine import AgentLoop, ConfigError, build_components, compose, validate_config
+from engine import ConfigError, build_loop, compose, validate_config
 from learning.agentic.deploy import LearnedScheduler, LearnedVerifier
 from learning.agentic.grpo import BlockCounter
 from learning.agentic.train import train_scheduler, train_verifier
@@ -25,18 +26,11 @@ def sched_ckpt(toy_runs: dict[str, Path], tmp_path_factory: pytest.TempPathFacto
     return out / "checkpoint"
 
 
-def _loop(overrides: list[str], scheduler: object) -> tuple[AgentLoop, object]:
+def _loop(overrides: list[str], scheduler: object) -> tuple[Any, object]:
     v = validate_config(compose(overrides))
-    c = build_components(v)
-    return AgentLoop(
-        v.compiled,
-        c.env,
-        scheduler(v.compiled) if callable(scheduler) else scheduler,
-        actor=c.actor,
-        verifier=c.verifier,
-        planner=c.planner,
-        faults=c.faults,
-    ), v
+    loop, _ = build_loop(v)
+    loop.scheduler = scheduler
+    return loop, v
 
 
 def test_masked_scheduler_proposes_only_admissible(sched_ckpt: Path) -> None:

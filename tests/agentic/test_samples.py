@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from engine import AgentLoop, ConfigError, TraceWriter, build_components, compose, validate_config
+from engine import ConfigError, TraceWriter, build_loop, compose, validate_config
 from learning.agentic.samples import chunk_budgets, planner_samples, samples_from_runs, scheduler_samples, verifier_samples
 from tests.agentic.conftest import DROP
 
@@ -56,9 +56,9 @@ class RecPlanner:
 
 def _live_episode(tmp: Path, overrides: list[str], seed: int) -> tuple[Any, Path, RecScheduler, RecVerifier, RecPlanner]:
     v = validate_config(compose(overrides))
-    c = build_components(v)
-    sched, ver, plan = RecScheduler(c.scheduler), RecVerifier(c.verifier), RecPlanner(c.planner)
-    loop = AgentLoop(v.compiled, c.env, sched, actor=c.actor, verifier=ver, planner=plan, faults=c.faults)
+    loop, _ = build_loop(v)
+    sched, ver, plan = RecScheduler(loop.scheduler), RecVerifier(loop.components["verifier"]), RecPlanner(loop.components["planner"])
+    loop.scheduler, loop.components["verifier"], loop.components["planner"] = sched, ver, plan
     path = tmp / "traces" / "episode_0000.jsonl"
     writer = TraceWriter(path, values=True, inline_max=4)
     try:
