@@ -96,17 +96,22 @@ def test_learned_verifier_reads_only_its_request(toy_runs: dict[str, Path], tmp_
 
 
 def test_clear_errors(tmp_path: Path, sched_ckpt: Path) -> None:
-    proc = esk("train", "learner=scheduler")
-    assert proc.returncode == 2 and "data" in proc.stderr and "Traceback" not in proc.stderr
     proc = esk("train", "learner=scheduler", "algo=grpo")
     assert proc.returncode == 2 and "init" in proc.stderr and "Traceback" not in proc.stderr
+    from learning.agentic.train import train_agentic
+
+    with pytest.raises(ConfigError, match="no run dirs"):
+        train_agentic({"learner": {"name": "scheduler"}}, tmp_path)
     bad = tmp_path / "ckpt"
     bad.mkdir()
     (bad / "model.safetensors").write_bytes(b"\x80\x04garbage")
     (bad / "config.json").write_text(json.dumps({"format": "embodiedskills.learned_scheduler"}))
-    proc = esk("run", "+experiment=toy", "scheduler=learned", f"scheduler.checkpoint={bad}")
-    assert proc.returncode == 2 and "pickle" in proc.stderr and "Traceback" not in proc.stderr
-    proc = esk("run", "+experiment=toy", "verifier=learned", f"verifier.checkpoint={sched_ckpt}")
-    assert proc.returncode == 2 and "format" in proc.stderr and "Traceback" not in proc.stderr
+    v = validate_config(compose(["+experiment=toy"]))
+    with pytest.raises(ConfigError, match="pickle"):
+        LearnedScheduler.load(bad, v.compiled)
+    with pytest.raises(ConfigError, match="format"):
+        LearnedVerifier.load(sched_ckpt)
     with pytest.raises(ConfigError, match="no such checkpoint"):
         LearnedVerifier.load(tmp_path / "missing")
+    proc = esk("run", "+experiment=toy", "scheduler=learned", f"scheduler.checkpoint={bad}")
+    assert proc.returncode == 2 and "pickle" in proc.stderr and "Traceback" not in proc.stderr

@@ -1,0 +1,162 @@
+"""GRPO for the scheduler from a deliberately weak SFT model, against the same budget of extra SFT (toy world).
+
+    nice -n 10 .venv/bin/python benchmarks/agentic_grpo.py --iterations 20 --out benchmarks/results/agentic_grpo.json
+
+1. Weak SFT: ``esk train learner=scheduler`` on ``--weak-episodes`` clean rule-scheduler traces (no faults), few steps.
+2. GRPO (``esk train learner=scheduler algo=grpo init=WEAK``'s code): rollouts with dropped objects
+   (``drop_held`` at the 3rd chunk, p=0.5), unmasked (the guards block what is not admissible), training seeds
+   0..7, evaluated greedily every ``--eval-every`` iterations on seeds 100000+ (masked and unmasked).
+3. Extra SFT with the same budget: at each evaluation point, an SFT model trained from scratch on the weak
+   model's traces plus as many *new* rule-scheduler episodes (same rollout config, seeds 0..) as GRPO had rolled
+   out by then, for as many optimizer updates as the weak model plus GRPO's updates, evaluated the same way.
+
+Prints and writes the two curves (success, invalid-decision rate) with episode counts and wall times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from agentic_common import DATA, DROP_TOY, RESULTS, closed_loop, run_into, write_json
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--iterations", type=int, default=20)
+    ap.add_argument("--eval-every", type=int, default=5)
+    ap.add_argument("--groups", type=int, default=4)
+    ap.add_argument("--group-size", type=int, default=8)
+    ap.add_argument("--weak-episodes", type=int, default=2)
+    ap.add_argument("--weak-steps", type=int, default=60)
+    ap.add_argument("--eval", type=int, default=16)
+    ap.add_argument("--out", default=str(RESULTS / "agentic_grpo.json"))
+    a = ap.parse_args()
+    from learning.agentic.deploy import LearnedScheduler
+    from learning.agentic.grpo import train_grpo
+    from learning.agentic.train import train_scheduler
+
+    root = DATA / "grpo"
+    rollout = ["+experiment=toy", "loop.budgets.steps=200", DROP_TOY]
+    seeds = list(range(100000, 100000 + a.eval))
+    t0 = time.perf_counter()
+    weak_runs = run_into(root / "weak_data", ["+experiment=toy", "seed=0", f"run.episodes={a.weak_episodes}"])
+    del weak_runs
+    base = {
+        "name": "scheduler",
+        "steps": a.weak_steps,
+        "batch_size": 256,
+        "lr": 2e-3,
+        "weight_decay": 1e-4,
+        "hidden": 128,
+        "layers": 2,
+        "eval_fraction": 0.0,
+        "eval_every": 1000,
+        "checkpoint_every": 1000,
+        "threads": 1,
+        "resume": False,
+        "teachers": ["rule"],
+        "negative_weight": 0.5,
+        "episodes": None,
+    }
+    weak = train_scheduler(dict(base), [str(root / "weak_data")], root / "weak", seed=0, log=lambda m: None)
+    print(f"weak SFT: {a.weak_episodes} episodes, {a.weak_steps} steps, {weak['train_s']}s", flush=True)
+    g = {
+        "overrides": rollout,
+        "seeds": list(range(8)),
+        "groups": a.groups,
+        "group_size": a.group_size,
+        "iterations": a.iterations,
+        "epochs": 4,
+        "lr": 3e-3,
+        "clip": 0.2,
+        "kl": 0.02,
+        "mask": False,
+        "temperature": 1.0,
+        "blocked_penalty": 0.5,
+        "step_penalty": 0.0,
+        "eval_seeds": seeds,
+        "eval_every": a.eval_every,
+    }
+    t_grpo = time.perf_counter()
+    gm = train_grpo({**base, "grpo": g}, str(root / "weak" / "checkpoint"), root / "grpo_run", seed=0, log=lambda m: print(m, flush=True))
+    grpo_s = time.perf_counter() - t_grpo
+    import json
+
+    curve = json.loads((root / "grpo_run" / "curve.json").read_text())
+    # extra SFT with the same budget (episodes, optimizer updates)
+    sft_curve: list[dict[str, Any]] = []
+    for point in curve:
+        n_eps, updates = int(point["episodes"]), int(point["iteration"]) * g["epochs"]
+        dirs = [str(root / "weak_data")]
+        if n_eps:
+            run_into(root / "sft_data", [*rollout, "seed=0", f"run.episodes={n_eps}"])
+            dirs.append(str(root / "sft_data"))
+        t1 = time.perf_counter()
+        out = root / f"sft_{n_eps}"
+        if n_eps:
+            train_scheduler({**base, "steps": a.weak_steps + updates}, dirs, out, seed=0, log=lambda m: None)
+        ck = (out if n_eps else root / "weak") / "checkpoint"
+        from engine import compose, validate_config
+
+        compiled = validate_config(compose(rollout)).compiled
+        row: dict[str, Any] = {
+            "iteration": point["iteration"],
+            "episodes": n_eps,
+            "updates": a.weak_steps + updates,
+            "train_s": round(time.perf_counter() - t1, 1),
+        }
+        for mask in (False, True):
+            e = closed_loop(rollout, seeds, LearnedScheduler.load(ck, compiled, mask=mask))
+            key = "masked" if mask else "unmasked"
+            row[f"success_{key}"], row[f"invalid_{key}"] = e["success"], e["invalid_rate"]
+        sft_curve.append(row)
+        print("extra SFT", row, flush=True)
+    rule = closed_loop(rollout, seeds)
+    result = {
+        "world": "toy (toy_pick, drop_held at the 3rd chunk with p=0.5, loop.budgets.steps=200)",
+        "weak_sft": {"episodes": a.weak_episodes, "steps": a.weak_steps, "train_s": weak["train_s"]},
+        "grpo": {
+            **{k: v for k, v in g.items() if k != "overrides"},
+            "rollout_overrides": rollout,
+            "wall_s": round(grpo_s, 1),
+            "rollout_episodes": gm["rollout_episodes"],
+        },
+        "grpo_curve": curve,
+        "extra_sft_curve": sft_curve,
+        "rule_scheduler": rule,
+        "eval_seeds": [seeds[0], seeds[-1]],
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    write_json(Path(a.out), result)
+    _plot(curve, sft_curve, Path(a.out).with_suffix(".png"))
+    print(f"wrote {a.out}", flush=True)
+
+
+def _plot(curve: list[dict[str, Any]], sft: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    for rows, name in ((curve, "GRPO"), (sft, "extra SFT")):
+        x = [r["episodes"] for r in rows]
+        ax[0].plot(x, [r["success_unmasked"] for r in rows], "o-", label=f"{name} unmasked")
+        ax[0].plot(x, [r["success_masked"] for r in rows], "s--", label=f"{name} masked")
+        ax[1].plot(x, [r["invalid_unmasked"] or 0 for r in rows], "o-", label=f"{name} unmasked")
+    ax[0].set_xlabel("rollout / demonstration episodes")
+    ax[0].set_ylabel("closed-loop success (eval seeds)")
+    ax[1].set_xlabel("rollout / demonstration episodes")
+    ax[1].set_ylabel("invalid-decision rate")
+    ax[0].legend(fontsize=7)
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
