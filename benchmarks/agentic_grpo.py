@@ -10,6 +10,9 @@
    model's traces plus as many *new* rule-scheduler episodes (same rollout config, seeds 0..) as GRPO had rolled
    out by then, for as many optimizer updates as the weak model plus GRPO's updates, evaluated the same way.
 
+Evaluation: greedy unmasked, greedy masked, and sampled unmasked (the policy GRPO optimizes, temperature 1, the
+same sampler seeds for every model).
+
 Prints and writes the two curves (success, invalid-decision rate) with episode counts and wall times.
 """
 
@@ -35,7 +38,7 @@ def main() -> None:
     ap.add_argument("--out", default=str(RESULTS / "agentic_grpo.json"))
     a = ap.parse_args()
     from learning.agentic.deploy import LearnedScheduler
-    from learning.agentic.grpo import train_grpo
+    from learning.agentic.grpo import Rollouts, evaluate, train_grpo
     from learning.agentic.train import train_scheduler
 
     root = DATA / "grpo"
@@ -88,6 +91,7 @@ def main() -> None:
     curve = json.loads((root / "grpo_run" / "curve.json").read_text())
     # extra SFT with the same budget (episodes, optimizer updates)
     sft_curve: list[dict[str, Any]] = []
+    rollouts = Rollouts(rollout)
     for point in curve:
         n_eps, updates = int(point["episodes"]), int(point["iteration"]) * g["epochs"]
         dirs = [str(root / "weak_data")]
@@ -108,12 +112,12 @@ def main() -> None:
             "updates": a.weak_steps + updates,
             "train_s": round(time.perf_counter() - t1, 1),
         }
-        for mask in (False, True):
-            e = closed_loop(rollout, seeds, LearnedScheduler.load(ck, compiled, mask=mask))
-            key = "masked" if mask else "unmasked"
+        for key, mask, sample in (("unmasked", False, False), ("masked", True, False), ("sampled", False, True)):
+            e = evaluate(rollouts, LearnedScheduler.load(ck, compiled, mask=mask), seeds, sample=sample)
             row[f"success_{key}"], row[f"invalid_{key}"] = e["success"], e["invalid_rate"]
         sft_curve.append(row)
         print("extra SFT", row, flush=True)
+    rollouts.close()
     rule = closed_loop(rollout, seeds)
     result = {
         "world": "toy (toy_pick, drop_held at the 3rd chunk with p=0.5, loop.budgets.steps=200)",
@@ -146,7 +150,9 @@ def _plot(curve: list[dict[str, Any]], sft: list[dict[str, Any]], path: Path) ->
         x = [r["episodes"] for r in rows]
         ax[0].plot(x, [r["success_unmasked"] for r in rows], "o-", label=f"{name} unmasked")
         ax[0].plot(x, [r["success_masked"] for r in rows], "s--", label=f"{name} masked")
+        ax[0].plot(x, [r["success_sampled"] for r in rows], "^:", label=f"{name} sampled")
         ax[1].plot(x, [r["invalid_unmasked"] or 0 for r in rows], "o-", label=f"{name} unmasked")
+        ax[1].plot(x, [r["invalid_sampled"] or 0 for r in rows], "^:", label=f"{name} sampled")
     ax[0].set_xlabel("rollout / demonstration episodes")
     ax[0].set_ylabel("closed-loop success (eval seeds)")
     ax[1].set_xlabel("rollout / demonstration episodes")

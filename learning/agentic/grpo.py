@@ -176,10 +176,15 @@ class Rollouts:
         self.components.env.close()
 
 
-def evaluate(rollouts: Rollouts, scheduler: Any, seeds: list[int]) -> dict[str, float]:
-    """Greedy closed-loop success, invalid-decision rate (blocked / decisions) and mean decisions over ``seeds``."""
-    scheduler.sample = False
-    rs = [rollouts.run(scheduler, s, i) for i, s in enumerate(seeds)]
+def evaluate(rollouts: Rollouts, scheduler: Any, seeds: list[int], sample: bool = False) -> dict[str, float]:
+    """Closed-loop success, invalid-decision rate (blocked / decisions) and mean decisions over ``seeds``, greedy or
+    sampled (the sampler reseeded per episode from the episode seed: the same draws for every model)."""
+    scheduler.sample, old_seed = sample, scheduler.seed
+    scheduler.seed = 7
+    try:
+        rs = [rollouts.run(scheduler, s, i) for i, s in enumerate(seeds)]
+    finally:
+        scheduler.seed = old_seed
     dec = sum(r.decisions for r in rs)
     return {
         "success": float(np.mean([r.success for r in rs])),
@@ -217,6 +222,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
         net, config, rollouts.v.compiled, mask=masked, sample=True, temperature=float(g.get("temperature", 1.0)), seed=seed
     )
     greedy = {m: LearnedScheduler(net, config, rollouts.v.compiled, mask=m, sample=False, seed=seed) for m in (False, True)}
+    policy_seed = policy.seed
     del here
     opt = torch.optim.AdamW(net.parameters(), lr=float(g.get("lr", 1e-3)), weight_decay=0.0)
     seeds = [int(s) for s in g.get("seeds", [0, 1, 2, 3])]
@@ -234,19 +240,26 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     def log_eval(it: int) -> dict[str, Any]:
         net.eval()
         row: dict[str, Any] = {"iteration": it, "episodes": episodes, "wall_s": round(time.perf_counter() - t0, 1)}
-        for m, sched in greedy.items():
-            e = evaluate(rollouts, sched, eval_seeds)
-            key = "masked" if m else "unmasked"
+        for key, sched, sample in (("unmasked", greedy[False], False), ("masked", greedy[True], False), ("sampled", policy, True)):
+            e = evaluate(rollouts, sched, eval_seeds, sample=sample)
             row[f"success_{key}"], row[f"invalid_{key}"], row[f"decisions_{key}"] = e["success"], e["invalid_rate"], e["decisions"]
             tb.add_scalar(f"eval/success_{key}", e["success"], it)
             tb.add_scalar(f"eval/invalid_{key}", e["invalid_rate"], it)
         net.train()
+        policy.sample, policy.seed = True, policy_seed
         curve.append(row)
         tmp = out / "curve.json.tmp"
         tmp.write_text(json.dumps(curve, indent=2) + "\n", encoding="utf-8")
         os.replace(tmp, out / "curve.json")
         log(f"iteration {it}: {row}")
         return row
+
+    history: list[dict[str, Any]] = []
+
+    def write_rollouts() -> None:
+        tmp = out / "rollouts.json.tmp"
+        tmp.write_text(json.dumps(history, indent=2) + "\n", encoding="utf-8")
+        os.replace(tmp, out / "rollouts.json")
 
     def save() -> None:
         tensors_out = {f"net.{k}": v for k, v in net.state_dict().items()}
@@ -301,6 +314,17 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
             tb.add_scalar("rollout/return", float(np.mean(returns)), it)
             tb.add_scalar("loss/grpo", loss.item(), it)
             tb.add_scalar("loss/kl", stats.get("kl", 0.0), it)
+            history.append(
+                {
+                    "iteration": it,
+                    "episodes": episodes,
+                    "success": float(np.mean(succ)),
+                    "invalid_rate": blocked / max(dec, 1),
+                    "return": float(np.mean(returns)),
+                    "kl": stats.get("kl", 0.0),
+                }
+            )
+            write_rollouts()
             log(
                 f"iteration {it}: rollouts success {np.mean(succ):.2f}, invalid {blocked / max(dec, 1):.3f}, return {np.mean(returns):.3f}, loss {loss.item():.4f}, kl {stats.get('kl', 0):.4f}"
             )
