@@ -45,7 +45,10 @@ def components(path: Path) -> list[str]:
     out.append("|---|---|---|---|---|---|---|")
     for t in tasks:
         c = r[t]["closed_loop"]
-        cell = lambda k: f"{pct(c[k]['success'])}, {c[k]['mean_env_steps']:.0f} steps"
+
+        def cell(k: str, c: dict = c) -> str:
+            return f"{pct(c[k]['success'])}, {c[k]['mean_env_steps']:.0f} steps"
+
         codes = c["learned_scheduler_unmasked"]["blocked_codes"] or {}
         masked_codes = c["learned_scheduler_masked"]["blocked_codes"] or {}
         out.append(
