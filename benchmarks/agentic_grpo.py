@@ -35,6 +35,7 @@ def main() -> None:
     ap.add_argument("--weak-episodes", type=int, default=2)
     ap.add_argument("--weak-steps", type=int, default=60)
     ap.add_argument("--eval", type=int, default=16)
+    ap.add_argument("--blocked-advantage", type=float, default=1.0, help="per-decision advantage penalty of a blocked decision")
     ap.add_argument("--out", default=str(RESULTS / "agentic_grpo.json"))
     a = ap.parse_args()
     from learning.agentic.deploy import LearnedScheduler
@@ -79,6 +80,7 @@ def main() -> None:
         "mask": False,
         "temperature": 1.0,
         "blocked_penalty": 0.5,
+        "blocked_advantage": a.blocked_advantage,
         "step_penalty": 0.0,
         "eval_seeds": seeds,
         "eval_every": a.eval_every,

@@ -79,7 +79,7 @@ def grpo(path: Path) -> list[str]:
     g = r["grpo"]
     out.append(
         f"GRPO: {g['groups']} seeds × M={g['group_size']} rollouts per iteration (training seeds {g['seeds'][0]}–{g['seeds'][-1]}), "
-        f"{g['epochs']} epochs, lr {g['lr']}, clip {g['clip']}, KL β {g['kl']}, rollouts unmasked, blocked penalty {g['blocked_penalty']} × blocked share; "
+        f"{g['epochs']} epochs, lr {g['lr']}, clip {g['clip']}, KL β {g['kl']}, rollouts unmasked, blocked penalty {g['blocked_penalty']} × blocked share, per-decision advantage penalty {g.get('blocked_advantage', 0.0)}; "
         f"{g['rollout_episodes']} rollout episodes in {g['wall_s']} s. Rule scheduler on the same seeds: success {pct(r['rule_scheduler']['success'])}."
     )
     out += [

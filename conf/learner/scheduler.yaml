@@ -28,6 +28,7 @@ grpo:                   # algo=grpo init=CHECKPOINT
   mask: false           # roll out unmasked (the guards block what is not admissible) or masked
   temperature: 1.0
   blocked_penalty: 0.5  # times the share of decisions the guards blocked, subtracted from the return
+  blocked_advantage: 1.0  # subtracted from the advantage of each blocked decision (per-decision penalty)
   step_penalty: 0.0     # per scheduler decision
   eval_seeds: [100000, 100001, 100002, 100003, 100004, 100005, 100006, 100007]
   eval_every: 5

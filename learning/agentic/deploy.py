@@ -122,6 +122,7 @@ class Proposal:
     mask: np.ndarray
     action: int
     logp: float
+    step: int = -1  # the loop step it was made at
 
 
 class LearnedScheduler:
@@ -195,7 +196,7 @@ class LearnedScheduler:
         p = np.exp(z - z.max())
         p /= p.sum()
         a = int(self.rng.choice(len(p), p=p)) if self.sample else int(np.argmax(logits))
-        self.steps.append(Proposal(x, m, a, float(np.log(max(p[a], 1e-300)))))
+        self.steps.append(Proposal(x, m, a, float(np.log(max(p[a], 1e-300))), int(getattr(view, "step", -1))))
         label = self.encoder.labels[a]
         for d in view.admissible:
             if d.label() == label:

@@ -3,8 +3,9 @@
 Each iteration takes ``groups`` task conditions (training seeds), runs ``group_size`` = M rollouts of each through
 the normal loop (same config, same seed: the env and the frozen actor are deterministic, the scheduler samples),
 and scores every episode: ``R = success − blocked_penalty · (share of decisions the guards blocked) − step_penalty ·
-(decisions)`` with the blocked decisions counted as a fraction of the episode's decisions (bounded, so that ending
-an episode early never pays better than failing slowly). An episode that ended in an infrastructure failure is excluded (no return, no gradient). Advantages
+(decisions)`` (the blocked decisions counted as a fraction of the episode's decisions (bounded, so that ending
+an episode early never pays better than failing slowly); each blocked decision's advantage is further lowered by
+``blocked_advantage``. An episode that ended in an infrastructure failure is excluded (no return, no gradient). Advantages
 are the returns normalized within their group, ``(R − mean) / (std + ε)``; the loss is PPO's clipped objective on
 the scheduler's own decisions only (``own`` masks the rest; every episode weighs the same), plus ``β · KL(π ‖ π_SFT)`` (the k3 estimator) to the
 initial SFT model. Only the scheduler's weights change: actor and verifier are whatever the rollout config names,
@@ -52,6 +53,12 @@ def group_advantages(returns: np.ndarray, groups: np.ndarray, valid: np.ndarray)
         r = returns[idx]
         adv[idx] = (r - r.mean()) / (r.std() + EPS)
     return adv
+
+
+def decision_advantages(episode_adv: np.ndarray, blocked: np.ndarray, penalty: float) -> np.ndarray:
+    """Each decision's advantage: its episode's group-normalized advantage, minus ``penalty`` for a decision the
+    guards blocked (an explicit per-decision penalty: credit for an invalid proposal goes to that proposal)."""
+    return (np.asarray(episode_adv, dtype=np.float64) - penalty * np.asarray(blocked, dtype=np.float64)).astype(np.float32)
 
 
 def grpo_loss(net: Any, ref: Any, batch: Batch, *, clip: float, kl: float, masked: bool) -> tuple[Any, dict[str, float]]:
@@ -123,6 +130,7 @@ class Rollout:
     codes: dict[str, int]
     proposals: list[Any]
     env_steps: int
+    blocked_steps: frozenset[int] = frozenset()
 
 
 def compose_rollout(overrides: list[str]) -> dict[str, Any]:
@@ -169,6 +177,7 @@ class Rollouts:
             counter.codes,
             list(scheduler.steps),
             int(result.env_steps),
+            frozenset(counter.blocked_steps),
         )
 
     def close(self) -> None:
@@ -232,6 +241,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     G, M, iters = int(g.get("groups", 4)), int(g.get("group_size", 8)), int(g.get("iterations", 20))
     clip, beta = float(g.get("clip", 0.2)), float(g.get("kl", 0.0))
     bp, sp = float(g.get("blocked_penalty", 0.5)), float(g.get("step_penalty", 0.0))
+    bap = float(g.get("blocked_advantage", 1.0))
     tb = SummaryWriter(str(out / "tb"))
     curve: list[dict[str, Any]] = []
     t0 = time.perf_counter()
@@ -274,6 +284,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
         for it in range(1, iters + 1):
             cond = [seeds[((it - 1) * G + j) % len(seeds)] for j in range(G)]
             rows: list[tuple[Any, int]] = []
+            blocked_rows: list[bool] = []
             returns, groups, valid = [], [], []
             succ, blocked, dec = [], 0, 0
             net.eval()
@@ -290,6 +301,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
                     blocked += r.blocked
                     dec += r.decisions
                     rows.extend((p, ep) for p in r.proposals)
+                    blocked_rows.extend(p.step in r.blocked_steps for p in r.proposals)
             net.train()
             n_rows = np.bincount([e for _, e in rows], minlength=len(returns)).clip(min=1)
             adv_ep = group_advantages(np.asarray(returns), np.asarray(groups), np.asarray(valid, dtype=bool))
@@ -298,7 +310,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
                 mask=np.stack([p.mask for p, _ in rows]),
                 action=np.array([p.action for p, _ in rows], dtype=np.int64),
                 old_logp=np.array([p.logp for p, _ in rows], dtype=np.float32),
-                adv=np.array([adv_ep[e] for _, e in rows], dtype=np.float32),
+                adv=decision_advantages(adv_ep[[e for _, e in rows]], np.asarray(blocked_rows, dtype=bool), bap),
                 own=np.array([valid[e] for _, e in rows], dtype=bool),
                 weight=np.array([1.0 / n_rows[e] for _, e in rows], dtype=np.float32),
             )

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from learning.agentic.grpo import Batch, group_advantages, grpo_loss, train_grpo
+from learning.agentic.grpo import Batch, decision_advantages, group_advantages, grpo_loss, train_grpo
 from learning.agentic.nets import Classifier
 from learning.agentic.train import train_scheduler
 from tests.agentic.conftest import DROP, TINY_SCHED, run_into
@@ -98,3 +98,9 @@ def test_grpo_runs_through_the_loop_and_loads_back(tmp_path: Path, toy_runs: dic
             "seed=100001",
         ],
     )
+
+
+def test_blocked_decisions_get_their_own_penalty() -> None:
+    adv = decision_advantages(np.array([0.5, 0.5, -1.0]), np.array([False, True, True]), 1.0)
+    np.testing.assert_allclose(adv, [0.5, -0.5, -2.0])
+    np.testing.assert_allclose(decision_advantages(np.array([0.3]), np.array([True]), 0.0), [0.3])
