@@ -13,7 +13,6 @@ the last ``HISTORY`` decisions with their outcomes, the latest error, the budget
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -108,10 +107,6 @@ class VerifierEncoder:
         verb = np.zeros(len(self.verbs) + 1)
         verb[self.verbs.index(sg.verb) + 1 if sg.verb in self.verbs else 0] = 1.0
         return np.concatenate([*parts, hand, slots[0], slots[1], tail, diff, verb]).astype(np.float32)
-
-
-def _words(text: str) -> list[str]:
-    return [w for w in re.split(r"[\s_/:]+", str(text).lower()) if w]
 
 
 class PsiEncoder:
