@@ -16,7 +16,16 @@ import numpy as np
 
 from engine.errors import ConfigError, did_you_mean
 
-_LEAVES = ("in_region", "on_top_of", "lifted", "near", "held", "visited")
+#: Every leaf predicate, its arguments and meaning (the reference page lists these).
+PREDICATE_DOCS = {
+    "in_region": "`in_region: [object, region]` — the object's centre is inside the region (a region, bin, remembered place or alias)",
+    "on_top_of": "`on_top_of: [top, bottom]` — top rests on bottom: centre over its footprint, within 12 mm of its top face",
+    "lifted": "`lifted: {object, height: 0.1}` — the object's bottom is `height` m above where it started",
+    "near": "`near: {object, to, within: 0.05}` — the object's centre is within `within` m of `to` (an object or a place)",
+    "held": "`held: object` — the hand holds the object",
+    "visited": "`visited: [object, region]` — the object has been in the region at some step of the episode",
+}
+_LEAVES = tuple(PREDICATE_DOCS)
 _COMBINATORS = ("all", "any", "not")
 #: How far (m) a top object's bottom may sit from the supporting object's top and still be "on" it.
 _ON_TOP_GAP = 0.012
@@ -46,9 +55,10 @@ class Predicate:
 def parse(node: Any, path: str, names: Mapping[str, str]) -> Predicate:
     """Parse a YAML predicate tree; unknown operators or names raise :class:`ConfigError` at ``path``."""
     if not isinstance(node, Mapping) or len(node) != 1:
-        raise ConfigError(path, "a predicate is a mapping with exactly one key", value=node,
-                          hint=f"operators: {', '.join(_LEAVES + _COMBINATORS)}")
-    (op, arg), = node.items()
+        raise ConfigError(
+            path, "a predicate is a mapping with exactly one key", value=node, hint=f"operators: {', '.join(_LEAVES + _COMBINATORS)}"
+        )
+    ((op, arg),) = node.items()
     op = str(op)
     if op in ("all", "any"):
         if not isinstance(arg, (list, tuple)) or not arg:
@@ -58,8 +68,7 @@ def parse(node: Any, path: str, names: Mapping[str, str]) -> Predicate:
         return Predicate(op, children=(parse(arg, f"{path}.not", names),))
     if op not in _LEAVES:
         close = did_you_mean(op, _LEAVES + _COMBINATORS)
-        raise ConfigError(path, f"unknown predicate '{op}'", value=op,
-                          hint=close or f"operators: {', '.join(_LEAVES + _COMBINATORS)}")
+        raise ConfigError(path, f"unknown predicate '{op}'", value=op, hint=close or f"operators: {', '.join(_LEAVES + _COMBINATORS)}")
     return _parse_leaf(op, arg, f"{path}.{op}", names)
 
 
@@ -72,31 +81,45 @@ def _parse_leaf(op: str, arg: Any, path: str, names: Mapping[str, str]) -> Predi
     if op == "lifted":
         arg = _mapping(arg, path, ("object", "height"), {"height": 0.1})
         _name(arg["object"], objects, f"{path}.object", "prop")
-        return Predicate(op, (arg["object"], float(arg["height"])))
+        return Predicate(op, (arg["object"], _positive(arg["height"], f"{path}.height")))
     if op == "near":
         arg = _mapping(arg, path, ("object", "to", "within"), {"within": 0.05})
         _name(arg["object"], objects, f"{path}.object", "prop")
         _name(arg["to"], objects | places, f"{path}.to", "name")
-        return Predicate(op, (arg["object"], arg["to"], float(arg["within"])))
+        return Predicate(op, (arg["object"], arg["to"], _positive(arg["within"], f"{path}.within")))
     if not isinstance(arg, (list, tuple)) or len(arg) != 2:
         raise ConfigError(path, "needs a list of two names", value=arg, hint=f"e.g. {op}: [box, zone]")
     _name(arg[0], objects, f"{path}[0]", "prop")
-    _name(arg[1], objects if op == "on_top_of" else places, f"{path}[1]",
-          "prop" if op == "on_top_of" else "region")
+    _name(arg[1], objects if op == "on_top_of" else places, f"{path}[1]", "prop" if op == "on_top_of" else "region")
     return Predicate(op, (arg[0], arg[1]))
 
 
 def _mapping(arg: Any, path: str, keys: tuple[str, ...], defaults: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(arg, Mapping):
-        raise ConfigError(path, f"needs a mapping with keys {', '.join(keys)}", value=arg)
+        required = [k for k in keys if k not in defaults]
+        optional = ", ".join(f"{k} (default {v})" for k, v in defaults.items())
+        raise ConfigError(
+            path, f"needs a mapping with keys {', '.join(required)}" + (f"; optional: {optional}" if optional else ""), value=arg
+        )
     for key in arg:
         if key not in keys:
             raise ConfigError(f"{path}.{key}", f"unknown key '{key}'", value=key, hint=did_you_mean(key, keys))
     out = {**defaults, **dict(arg)}
     for key in keys:
         if key not in out:
-            raise ConfigError(f"{path}.{key}", "missing", hint=f"keys: {', '.join(keys)}")
+            raise ConfigError(f"{path}.{key}", "required key is missing", hint=f"keys: {', '.join(keys)}")
     return out
+
+
+def _positive(value: Any, path: str) -> float:
+    """A tolerance or height: a finite number above zero."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = float("nan")
+    if isinstance(value, bool) or not np.isfinite(number) or number <= 0:
+        raise ConfigError(path, "must be a finite number above zero", value=value, hint=f"e.g. {path.rsplit('.', 1)[-1]}: 0.05")
+    return number
 
 
 def _name(name: Any, choices: set[str], path: str, kind: str) -> None:

@@ -22,6 +22,7 @@ from engine.app.config import Validated, validate_config
 from engine.app.hydra_errors import EXIT_CONFIG, die, install
 from engine.errors import EskError, did_you_mean
 from engine.plugins import load_all
+from engine.registry import ENVS
 
 CONFIG = {"version_base": "1.3", "config_path": "pkg://conf", "config_name": "config"}
 #: check and graph write nothing into a run dir
@@ -56,8 +57,11 @@ def check_app(cfg: DictConfig) -> None:
     v, _ = resolve(cfg)
     ms = (time.perf_counter() - t0) * 1000
     console = wide_console()
-    for table in contract_tables(v.compiled):
+    for table in contract_tables(v.compiled, console.width):
         console.print(table)
+    notes = ENVS.entry(v.app.env.name).meta.get("task_notes")  # what the env flags about the task without refusing it
+    for line in notes(v.task) if notes else ():
+        console.print(f"[yellow]note[/]: {line}", soft_wrap=True)
     c = v.compiled
     console.print(
         f"[green]ok[/]: loop '{c.spec.name}' — {len(c.order)} phases, {len(c.skills)} skills, {len(c.routes)} routes, "
@@ -74,13 +78,14 @@ def graph_app(cfg: DictConfig) -> None:
     v, _ = resolve(cfg)
     spec = v.app.graph
     overlay = g.overlay_from_traces(g.find_traces(spec.overlay)) if spec.overlay else None
+    plan = g.task_plan(v.app.task) if spec.plan else None
     fmt = spec.format.value
     if fmt in ("svg", "png"):
         out = Path(spec.out or f"graph.{fmt}")
-        g.render(g.to_dot(v.compiled, overlay), out, fmt)
+        g.render(g.to_dot(v.compiled, overlay, plan), out, fmt)
         print(f"wrote {out}")
         return
-    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay)
+    text = {"mermaid": g.to_mermaid, "dot": g.to_dot, "json": g.to_json}[fmt](v.compiled, overlay, plan)
     if spec.out:
         Path(spec.out).write_text(text, encoding="utf-8")
         print(f"wrote {spec.out}")
@@ -181,9 +186,10 @@ def main(argv: list[str] | None = None) -> None:
     except EskError as e:
         die(EXIT_CONFIG, f"esk: config error: {e}")
     flags, overrides = split_args(rest)
-    if verb == "report" and overrides and "=" not in overrides[0]:
-        overrides = [f"report.dir={overrides[0]}", *overrides[1:]]  # esk report DIR
-    quiet = _QUIET if verb in ("check", "graph", "report") else []
+    positional = {"report": "report.dir", "replay": "+replay.trace", "schema": "+schema.what"}.get(verb)
+    if positional and overrides and "=" not in overrides[0]:
+        overrides = [f"{positional}={overrides[0]}", *overrides[1:]]  # esk report DIR, esk replay TRACE
+    quiet = _QUIET if verb in ("check", "graph", "report", "replay", "schema") else []
     sys.argv = [f"esk-{verb}", *flags, *quiet, *overrides]
     app = table[verb]
     (app if verb in VERBS else app.load())()
