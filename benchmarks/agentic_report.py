@@ -72,7 +72,8 @@ def components(path: Path) -> list[str]:
 
 def grpo(path: Path) -> list[str]:
     r = json.loads(path.read_text())
-    out = [f"### GRPO vs extra SFT ({r['world']})", ""]
+    variant = "" if path.stem == "agentic_grpo" else f" — {path.stem.removeprefix('agentic_grpo_').replace('_', ' ')}"
+    out = [f"### GRPO vs extra SFT{variant} ({r['world']})", ""]
     out.append(
         f"Weak SFT: {r['weak_sft']['episodes']} clean rule-scheduler episodes, {r['weak_sft']['steps']} steps ({r['weak_sft']['train_s']} s). "
     )
@@ -96,9 +97,26 @@ def grpo(path: Path) -> list[str]:
     return out
 
 
+def all_learned(path: Path) -> list[str]:
+    r = json.loads(path.read_text())
+    out = [f"### All components learned ({r['seeds'][0]}–{r['seeds'][-1]}, no faults; actor {r['actor']})", ""]
+    out += ["| task | components | success | mean env steps | blocked |", "|---|---|---|---|---|"]
+    for task, rows in r.items():
+        if not isinstance(rows, dict) or task in ("actor", "models"):
+            continue
+        for name, e in rows.items():
+            out.append(f"| {task} | {name} | {pct(e['success'])} ({e['episodes']} episodes) | {e['mean_env_steps']:.0f} | {e['blocked']} |")
+    return out
+
+
 def main() -> None:
     lines: list[str] = []
-    for name, fn in (("agentic_components.json", components), ("agentic_grpo.json", grpo)):
+    for name, fn in (
+        ("agentic_components.json", components),
+        ("agentic_grpo.json", grpo),
+        ("agentic_grpo_episode_penalty_only.json", grpo),
+        ("agentic_all_learned.json", all_learned),
+    ):
         if (RESULTS / name).is_file():
             lines += [*fn(RESULTS / name), ""]
     print("\n".join(lines))
