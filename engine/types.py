@@ -179,6 +179,13 @@ class ActRequest:
     chunks_on_subgoal: int = 0
     request_id: int = 0
     context: tuple[tuple[str, int, int | None], ...] = ()  # (kind, version, capture stamp or None)
+    #: The env's action shape and bounds (a learned actor clips to them; ``R_act`` checks them anyway).
+    action_spec: ActionSpec | None = None
+    #: The task's name: what tells apart tasks whose subgoal texts are the same.
+    task: str = ""
+    #: Plan name -> the observation keys holding that entity's readings (``brick`` -> ``brick/position``, …);
+    #: regions carry ``<name>/center`` and ``<name>/half``.
+    entities: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
