@@ -86,7 +86,9 @@ class Plan:
     def inserted(self, index: int, texts: Sequence[str]) -> Plan:
         """A copy with new pending subgoals inserted before ``index``."""
         new = tuple(Subgoal.parse(t) for t in texts)
-        return Plan(self.subgoals[:index] + new + self.subgoals[index:], self.status[:index] + ("pending",) * len(new) + self.status[index:])
+        return Plan(
+            self.subgoals[:index] + new + self.subgoals[index:], self.status[:index] + ("pending",) * len(new) + self.status[index:]
+        )
 
     @property
     def progress(self) -> tuple[int, int]:
@@ -290,7 +292,14 @@ class Verification:
 
     def summary(self) -> dict[str, Any]:
         """Compact form (the route is what the loop acts on)."""
-        return {"route": self.route, "done": self.done, "subgoal": self.subgoal_index, "text": self.subgoal, "chunks": self.chunks_on_subgoal, "failure": self.failure}
+        return {
+            "route": self.route,
+            "done": self.done,
+            "subgoal": self.subgoal_index,
+            "text": self.subgoal,
+            "chunks": self.chunks_on_subgoal,
+            "failure": self.failure,
+        }
 
 
 @dataclass(frozen=True, slots=True)

@@ -45,8 +45,13 @@ def _place_binding(cradle: str, target: str, settings: Any) -> TaskBinding:
     task = place._place(obs_settings=settings, cradle_prop_name="duplo" if cradle == "duplo" else "cradle")
     brick = _free("brick", task._prop, task._prop_frame)
     # The whole pedestal (column and cradle) is one fixed object, so the expert steers clear of the column.
-    pedestal = ObjectRef(name=target, body=mjcf.get_attachment_frame(task._pedestal.mjcf_model),
-                         geoms=tuple(task._pedestal.mjcf_model.find_all("geom")), fixed=True, round=True)
+    pedestal = ObjectRef(
+        name=target,
+        body=mjcf.get_attachment_frame(task._pedestal.mjcf_model),
+        geoms=tuple(task._pedestal.mjcf_model.find_all("geom")),
+        fixed=True,
+        round=True,
+    )
     site = task._pedestal.target_site
 
     def success(physics: Any, world: Any) -> bool:
@@ -77,8 +82,7 @@ def _reach_binding(settings: Any) -> TaskBinding:
 def _stack_binding(settings: Any) -> TaskBinding:
     task = bricks._stack(obs_settings=settings, num_bricks=2, moveable_base=False, randomize_order=False)
     base, top = task._bricks
-    objects = (_free("red_brick", base, task._brick_frames[0], fixed=True),
-               _free("green_brick", top, task._brick_frames[1]))
+    objects = (_free("red_brick", base, task._brick_frames[0], fixed=True), _free("green_brick", top, task._brick_frames[1]))
 
     def success(physics: Any, world: Any) -> bool:
         del world
@@ -88,7 +92,12 @@ def _stack_binding(settings: Any) -> TaskBinding:
 
 
 #: How each binding kind of ``envs.task_spec.BUILTIN_TASKS`` is built: ``fn(*args, settings)``.
-_BINDINGS: dict[str, Callable[..., TaskBinding]] = {"reach": _reach_binding, "lift": _lift_binding, "place": _place_binding, "stack": _stack_binding}
+_BINDINGS: dict[str, Callable[..., TaskBinding]] = {
+    "reach": _reach_binding,
+    "lift": _lift_binding,
+    "place": _place_binding,
+    "stack": _stack_binding,
+}
 
 
 def build_builtin(name: str, settings: Any) -> TaskBinding:

@@ -60,8 +60,17 @@ class RobotModel:
 class ManipulationEnv:
     """A dm_control manipulation task behind the loop's ``EnvAdapter`` protocol."""
 
-    def __init__(self, spec: TaskSpec, *, vision: bool = False, image_size: int = 84, render_quality: str = "fast",
-                 seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",), prop_features: bool | None = None) -> None:
+    def __init__(
+        self,
+        spec: TaskSpec,
+        *,
+        vision: bool = False,
+        image_size: int = 84,
+        render_quality: str = "fast",
+        seed_offset: int = 0,
+        cameras: tuple[str, ...] = ("front_close",),
+        prop_features: bool | None = None,
+    ) -> None:
         self.spec = spec
         self.task_name = spec.name
         self.instruction = spec.instruction
@@ -80,8 +89,12 @@ class ManipulationEnv:
         self._visited = [leaf.args for leaf in _leaves(spec) if leaf.op == "visited"]
         apply_render_quality(self._binding.task.root_entity.mjcf_model, render_quality, self.image_size)
         self._env = composer.Environment(
-            self._binding.task, time_limit=float("inf"), recompile_mjcf_every_episode=False,
-            strip_singleton_obs_buffer_dim=True, random_state=np.random.RandomState(self.seed_offset))
+            self._binding.task,
+            time_limit=float("inf"),
+            recompile_mjcf_every_episode=False,
+            strip_singleton_obs_buffer_dim=True,
+            random_state=np.random.RandomState(self.seed_offset),
+        )
         self._env.reset()  # compiles once; initialize_episode_mjcf hooks run here and never again
         self._snap = Snapshotter(self._env.physics, self._binding.objects, self._binding.task.hand)
         self.action_spec = _action_spec(self._env.action_spec())
@@ -164,7 +177,7 @@ class ManipulationEnv:
                 continue
             for old, new in rename.items():
                 if key.startswith(old):
-                    key = new + key[len(old):]
+                    key = new + key[len(old) :]
                     break
             readers.append((key, observable.observation_callable(self.physics, self._env.random_state)))
         return readers
@@ -204,11 +217,9 @@ class ManipulationEnv:
 
     def _check_state(self) -> None:
         data = self.physics.data
-        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-                and np.max(np.abs(data.qvel), initial=0.0) < _MAX_QVEL):
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.max(np.abs(data.qvel), initial=0.0) < _MAX_QVEL):
             self._broken = True
-            raise InfraFailure("physics_diverged", "non-finite or runaway state", step=self._steps,
-                               task=self.task_name)
+            raise InfraFailure("physics_diverged", "non-finite or runaway state", step=self._steps, task=self.task_name)
 
     def _update_latches(self) -> None:
         bodies = self._snap.bodies(self.physics)
@@ -225,14 +236,23 @@ class ManipulationEnv:
         touch = self._snap.touching(physics)
         pinch = physics.bind(hand.pinch_site)
         return WorldState(
-            step=self._steps, episode=self._episode, task=self.task_name,
-            objects=self._snap.bodies(physics), regions=self._regions(),
-            pinch_pos=np.array(pinch.xpos), pinch_rmat=np.array(pinch.xmat).reshape(3, 3),
-            arm_qpos=np.array(physics.bind(arm.joints).qpos), arm_qvel=np.array(physics.bind(arm.joints).qvel),
+            step=self._steps,
+            episode=self._episode,
+            task=self.task_name,
+            objects=self._snap.bodies(physics),
+            regions=self._regions(),
+            pinch_pos=np.array(pinch.xpos),
+            pinch_rmat=np.array(pinch.xmat).reshape(3, 3),
+            arm_qpos=np.array(physics.bind(arm.joints).qpos),
+            arm_qvel=np.array(physics.bind(arm.joints).qvel),
             finger_qpos=np.array(physics.bind(hand.joints).qpos),
             finger_qvel=np.array(physics.bind(hand.joints).qvel),
-            held=self._snap.held(physics, touch), touching={o.name: int(t) for o, t in zip(self._snap.objects, touch)},
-            initial=dict(self._initial), aliases=dict(self._binding.aliases()), latched=frozenset(self._latched))
+            held=self._snap.held(physics, touch),
+            touching={o.name: int(t) for o, t in zip(self._snap.objects, touch)},
+            initial=dict(self._initial),
+            aliases=dict(self._binding.aliases()),
+            latched=frozenset(self._latched),
+        )
 
     def _regions(self) -> dict[str, Region]:
         regions = self._binding.regions(self.physics)
@@ -263,11 +283,17 @@ class ManipulationEnv:
         arm_joints, arm_act = physics.bind(arm.joints), physics.bind(arm.actuators)
         fingers = physics.bind(hand.joints)
         return RobotModel(
-            model=physics.model.ptr, arm_qpos=np.array(arm_joints.qposadr), arm_dofs=np.array(arm_joints.dofadr),
-            finger_qpos=np.array(fingers.qposadr), pinch_site=int(physics.bind(hand.pinch_site).element_id),
-            arm_kv=np.array(arm_act.gainprm[:, 0]), arm_damping=np.array(arm_joints.damping),
-            arm_vmax=np.array(self.action_spec.maximum[:6]), finger_range=tuple(fingers.range[0]),
-            control_dt=float(self._env.control_timestep()))
+            model=physics.model.ptr,
+            arm_qpos=np.array(arm_joints.qposadr),
+            arm_dofs=np.array(arm_joints.dofadr),
+            finger_qpos=np.array(fingers.qposadr),
+            pinch_site=int(physics.bind(hand.pinch_site).element_id),
+            arm_kv=np.array(arm_act.gainprm[:, 0]),
+            arm_damping=np.array(arm_joints.damping),
+            arm_vmax=np.array(self.action_spec.maximum[:6]),
+            finger_range=tuple(fingers.range[0]),
+            control_dt=float(self._env.control_timestep()),
+        )
 
     def binding_object(self, name: str) -> Any:
         """The :class:`~envs.binding.ObjectRef` called ``name`` (used by fault injection)."""
@@ -295,13 +321,25 @@ def _leaves(spec: TaskSpec) -> list[Any]:
 
 def _action_spec(spec: Any) -> ActionSpec:
     names = tuple(spec.name.split("\t")) if spec.name else ()
-    return ActionSpec(shape=tuple(spec.shape), minimum=np.array(spec.minimum, dtype=float),
-                      maximum=np.array(spec.maximum, dtype=float), names=names, action_type="joint_velocity")
+    return ActionSpec(
+        shape=tuple(spec.shape),
+        minimum=np.array(spec.minimum, dtype=float),
+        maximum=np.array(spec.maximum, dtype=float),
+        names=names,
+        action_type="joint_velocity",
+    )
 
 
-def make_env(task: TaskSpec | Mapping[str, Any] | str, *, vision: bool = False, image_size: int = 84,
-             render_quality: str = "fast", seed_offset: int = 0, cameras: tuple[str, ...] = ("front_close",),
-             prop_features: bool | None = None) -> ManipulationEnv:
+def make_env(
+    task: TaskSpec | Mapping[str, Any] | str,
+    *,
+    vision: bool = False,
+    image_size: int = 84,
+    render_quality: str = "fast",
+    seed_offset: int = 0,
+    cameras: tuple[str, ...] = ("front_close",),
+    prop_features: bool | None = None,
+) -> ManipulationEnv:
     """Build the adapter for ``task``: a :class:`TaskSpec`, a task config mapping, or a name in ``conf/task``.
 
     ``vision`` adds ``uint8`` images (``image_size`` square) for ``cameras``; ``render_quality="fast"`` turns
@@ -311,5 +349,12 @@ def make_env(task: TaskSpec | Mapping[str, Any] | str, *, vision: bool = False, 
         spec = load_task(task)
     else:
         spec = validate_task(dict(task) if isinstance(task, Mapping) else task)
-    return ManipulationEnv(spec, vision=vision, image_size=image_size, render_quality=render_quality,
-                           seed_offset=seed_offset, cameras=cameras, prop_features=prop_features)
+    return ManipulationEnv(
+        spec,
+        vision=vision,
+        image_size=image_size,
+        render_quality=render_quality,
+        seed_offset=seed_offset,
+        cameras=cameras,
+        prop_features=prop_features,
+    )

@@ -56,6 +56,8 @@ CHECK_DOCS = (
 )
 #: How high (m) the pinch site hovers above a prop it approaches (grasping.HOVER) and carries above a target.
 HOVER = 0.05
+
+
 #: Verbs whose object the hand must pinch.
 def grasp_verbs() -> frozenset[str]:
     """Verbs whose object the hand takes (their registration says so)."""
@@ -110,7 +112,9 @@ def notes(spec: Any) -> list[str]:
     if wide is None:
         return []
     name, width = wide
-    return [f"task.builtin: '{name}' of {spec.builtin} is {width:.2f} m across; the open hand spans {HAND_OPEN_WIDTH} m, so a pinch grasp cannot succeed"]
+    return [
+        f"task.builtin: '{name}' of {spec.builtin} is {width:.2f} m across; the open hand spans {HAND_OPEN_WIDTH} m, so a pinch grasp cannot succeed"
+    ]
 
 
 def _size(name: str, prop: Any) -> list[ConfigError]:

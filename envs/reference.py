@@ -36,7 +36,10 @@ def task_reference() -> str:
         "",
         *registry_table(
             "Built-ins",
-            ((name, "names: " + ", ".join(f"`{n}` ({k})" for n, k in names.items())) for name, names in ((n, b.entities) for n, b in BUILTIN_TASKS.items())),
+            (
+                (name, "names: " + ", ".join(f"`{n}` ({k})" for n, k in names.items()))
+                for name, names in ((n, b.entities) for n, b in BUILTIN_TASKS.items())
+            ),
         ),
         "## Physical checks (at `esk check`, and again at reset for the sampled values)",
         "",

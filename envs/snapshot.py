@@ -46,8 +46,7 @@ class Snapshotter:
             hand_bits[1] |= int(model.geom_conaffinity[gid])
         # Round objects (a pedestal) are described by their shapes: the bounding box hides the column's taper
         # and the cradle on top.
-        self.part_geoms = [_hand_colliders(model, physics.bind(list(o.geoms)).element_id, hand_bits) if o.round else ()
-                           for o in objects]
+        self.part_geoms = [_hand_colliders(model, physics.bind(list(o.geoms)).element_id, hand_bits) if o.round else () for o in objects]
 
     def bodies(self, physics: Any) -> dict[str, Body]:
         """Every object's pose, world-axis bounding box and grasp axis now."""
@@ -62,13 +61,19 @@ class Snapshotter:
             vel = np.zeros(6)
             mujoco.mj_objectVelocity(physics.model.ptr, data.ptr, mujoco.mjtObj.mjOBJ_BODY, bid, vel, 0)
             out[obj.name] = Body(
-                pos=pos, quat=np.array(data.xquat[bid]), half=half, vel=vel[3:].copy(),
-                yaw=float(np.arctan2(axis[1], axis[0])), grasp_period=obj.grasp_period,
+                pos=pos,
+                quat=np.array(data.xquat[bid]),
+                half=half,
+                vel=vel[3:].copy(),
+                yaw=float(np.arctan2(axis[1], axis[0])),
+                grasp_period=obj.grasp_period,
                 grasp_half=float(self.local_half[i][obj.short_axis]),
-                long_half=float(self.local_half[i][1 - obj.short_axis]), fixed=obj.fixed,
+                long_half=float(self.local_half[i][1 - obj.short_axis]),
+                fixed=obj.fixed,
                 radius=float(max(self.local_half[i][:2])) if obj.round else 0.0,
                 local_half_z=float(self.local_half[i][2]),
-                parts=tuple(_shape(physics, gid) for gid in self.part_geoms[i]))
+                parts=tuple(_shape(physics, gid) for gid in self.part_geoms[i]),
+            )
         return out
 
     def touching(self, physics: Any) -> np.ndarray:

@@ -34,8 +34,7 @@ def load_task(name: str, directory: Path = TASK_DIR) -> TaskSpec:
     path = Path(name) if name.endswith(".yaml") else directory / f"{name}.yaml"
     if not path.is_file():
         known = task_names(directory)
-        raise ConfigError("task", f"no task named '{name}'", value=name,
-                          hint=did_you_mean(name, known) or f"known: {', '.join(known)}")
+        raise ConfigError("task", f"no task named '{name}'", value=name, hint=did_you_mean(name, known) or f"known: {', '.join(known)}")
     cfg = _read(path)
     if cfg.pop("world", WORLD) != WORLD:
         raise ConfigError("task.world", f"task '{name}' is not a dm_control task", value=name)

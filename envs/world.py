@@ -47,7 +47,7 @@ class Body:
     @property
     def level(self) -> bool:
         """Whether the object stands upright within 1.5 degrees."""
-        w, x, y, z = self.quat
+        _, x, y, _ = self.quat
         return bool(1.0 - 2.0 * (x * x + y * y) >= np.cos(np.radians(1.5)))
 
     @property

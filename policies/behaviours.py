@@ -93,8 +93,7 @@ def _route(world, obj: str, goal: np.ndarray, rot: np.ndarray, closures, tol: fl
     start, goal = np.array(world.pinch_pos), np.asarray(goal, dtype=float)
     shapes = clearance.obstacles(world, obj)
     # The wrist turns on the way: check the hand turned part way, as far as it has come.
-    path = [(start + t * (goal - start), geo.slerp(world.pinch_rmat, rot, t))
-            for t in np.linspace(0.0, 1.0, ROUTE_SAMPLES)[1:]]
+    path = [(start + t * (goal - start), geo.slerp(world.pinch_rmat, rot, t)) for t in np.linspace(0.0, 1.0, ROUTE_SAMPLES)[1:]]
     if min((clearance.hand_clearance(shapes, p, r, closures) for p, r in path), default=np.inf) >= 0.0:
         return [Waypoint(goal, rot, tol)]
     if np.linalg.norm(goal[:2] - start[:2]) < ROUTE_OVER_GOAL:  # nearly over the goal: line up, then down
@@ -124,8 +123,7 @@ def nudge_away(world, subgoal: Subgoal, params: geo.Params, turn: float = 0.0) -
         waypoints = [Waypoint(end, plan.rot, 0.004, speed=SLOW)]
     else:
         end = plan.end
-        low = (world.pinch_pos[2] < plan.start[2] + UP
-               and np.linalg.norm(world.pinch_pos[:2] - plan.start[:2]) < NUDGE_NEAR)
+        low = world.pinch_pos[2] < plan.start[2] + UP and np.linalg.norm(world.pinch_pos[:2] - plan.start[:2]) < NUDGE_NEAR
         # Close by and low already (a press that slipped): press again without going up first.
         waypoints = [] if low else _route(world, subgoal.object, plan.start + up, plan.rot, (1.0, 1.0, 1.0), 0.01)
         waypoints += [Waypoint(plan.start, plan.rot, 0.004), Waypoint(end, plan.rot, 0.004, speed=SLOW)]
@@ -135,8 +133,7 @@ def nudge_away(world, subgoal: Subgoal, params: geo.Params, turn: float = 0.0) -
     if plan.grasp is not None:
         waypoints.append(Waypoint(plan.grasp.hover, plan.grasp.rot, 0.004))
         then = Motion(closure=plan.grasp.closures)
-    return Motion(waypoints, speed=FAST, closure=1.0, nudging=True, then=then, then_after=dragged,
-                  clearance=plan.clearance)
+    return Motion(waypoints, speed=FAST, closure=1.0, nudging=True, then=then, then_after=dragged, clearance=plan.clearance)
 
 
 def descend(world, subgoal: Subgoal, params: geo.Params) -> Motion:
@@ -249,12 +246,19 @@ def release(world, subgoal: Subgoal, params: geo.Params) -> Motion:
         if drop > 0.012:
             rot = np.array(world.pinch_rmat)
             goal = world.pinch_pos - [0.0, 0.0, drop]
-            return Motion([Waypoint(goal + [0.0, 0.0, 0.02], rot, 0.01, speed=CARRY), Waypoint(goal, rot, 0.002)],
-                          GRIP, SLOW, then=_let_go(world, obj))
+            return Motion(
+                [Waypoint(goal + [0.0, 0.0, 0.02], rot, 0.01, speed=CARRY), Waypoint(goal, rot, 0.002)],
+                GRIP,
+                SLOW,
+                then=_let_go(world, obj),
+            )
     # Let go, then start rising once the fingers are clear (saves the retreat a chunk).
     rise = Waypoint(world.pinch_pos + [0.0, 0.0, RELEASE_RISE], np.array(world.pinch_rmat), 0.01, speed=RETREAT_SPEED)
-    return Motion([Waypoint(np.array(world.pinch_pos), np.array(world.pinch_rmat), 0.01, dwell=RELEASE_DWELL), rise],
-                  speed=SLOW, closure=_let_go(world, obj).closure)
+    return Motion(
+        [Waypoint(np.array(world.pinch_pos), np.array(world.pinch_rmat), 0.01, dwell=RELEASE_DWELL), rise],
+        speed=SLOW,
+        closure=_let_go(world, obj).closure,
+    )
 
 
 def _let_go(world, obj: str) -> Motion:

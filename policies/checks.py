@@ -38,15 +38,23 @@ def _near_xy(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
 def at_hover(world, obj: str) -> bool:
     """The pinch is at the hover pose over ``obj``: aligned, fingers pre-shaped."""
     pose = grasp_pose(world, obj)
-    return (pose.feasible and _near_xy(world.pinch_pos, pose.hover, XY_TOL) and abs(world.pinch_pos[2] - pose.hover[2]) <= Z_TOL
-            and rotation_error(world.pinch_rmat, pose.rot) <= HOVER_YAW_TOL and bool(np.all(world.finger_qpos <= 0.15 + 1.2 * np.array(pose.closures) + 0.2)))
+    return (
+        pose.feasible
+        and _near_xy(world.pinch_pos, pose.hover, XY_TOL)
+        and abs(world.pinch_pos[2] - pose.hover[2]) <= Z_TOL
+        and rotation_error(world.pinch_rmat, pose.rot) <= HOVER_YAW_TOL
+        and bool(np.all(world.finger_qpos <= 0.15 + 1.2 * np.array(pose.closures) + 0.2))
+    )
 
 
 def at_grasp(world, obj: str) -> bool:
     """The pinch is at the grasp pose of ``obj``."""
     pose = grasp_pose(world, obj)
-    return (_near_xy(world.pinch_pos, pose.pos, FINE_XY) and abs(world.pinch_pos[2] - pose.pos[2]) <= FINE_Z
-            and rotation_error(world.pinch_rmat, pose.rot) <= YAW_TOL)
+    return (
+        _near_xy(world.pinch_pos, pose.pos, FINE_XY)
+        and abs(world.pinch_pos[2] - pose.pos[2]) <= FINE_Z
+        and rotation_error(world.pinch_rmat, pose.rot) <= YAW_TOL
+    )
 
 
 def grasped(world, obj: str) -> bool:
@@ -63,8 +71,11 @@ def lifted(world, obj: str, params: geo.Params) -> bool:
 def above(world, obj: str, target: str, params: geo.Params) -> bool:
     """``obj`` is held over ``target`` at carrying height."""
     body = world.objects[obj]
-    return (world.held == obj and _near_xy(body.pos, geo.target_xy(world, target), FINE_XY)
-            and body.bottom >= geo.support_height(world, target) + geo.DROP_GAP + 0.02)
+    return (
+        world.held == obj
+        and _near_xy(body.pos, geo.target_xy(world, target), FINE_XY)
+        and body.bottom >= geo.support_height(world, target) + geo.DROP_GAP + 0.02
+    )
 
 
 def seated(world, obj: str, params: geo.Params) -> bool:
@@ -81,14 +92,12 @@ def lowered(world, obj: str, target: str, params: geo.Params | None = None) -> b
     if params is not None and params.press_depth:
         goal = goal - [0.0, 0.0, geo.DROP_GAP - 0.001]
         return world.held == obj and _near_xy(body.pos, goal, 0.002) and abs(body.pos[2] - goal[2]) <= 0.002
-    return (world.held == obj and _near_xy(body.pos, goal, FINE_XY)
-            and abs(body.pos[2] - goal[2]) <= FINE_Z)
+    return world.held == obj and _near_xy(body.pos, goal, FINE_XY) and abs(body.pos[2] - goal[2]) <= FINE_Z
 
 
 def resting(world, obj: str) -> bool:
     """``obj`` is out of the hand, untouched and still."""
-    return (world.held != obj and world.touching.get(obj, 0) == 0
-            and float(np.linalg.norm(world.objects[obj].vel)) <= REST_SPEED)
+    return world.held != obj and world.touching.get(obj, 0) == 0 and float(np.linalg.norm(world.objects[obj].vel)) <= REST_SPEED
 
 
 def let_go(world, obj: str) -> bool:
@@ -202,8 +211,12 @@ def failure(world, subgoal: Subgoal, plan: Sequence[Subgoal] = (), index: int = 
     obj = subgoal.object
     if holds(subgoal.verb) and world.held != obj:
         return OBJECT_DROPPED
-    if subgoal.verb == "grasp" and world.held != obj and world.closure >= 0.85 \
-            and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS:
+    if (
+        subgoal.verb == "grasp"
+        and world.held != obj
+        and world.closure >= 0.85
+        and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS
+    ):
         return GRASP_FAILED
     if subgoal.verb == "release" and let_go(world, obj):
         target = geo.subgoal_target(plan, index, obj)

@@ -64,8 +64,7 @@ def points_clearance(points: np.ndarray, shapes: Sequence[Shape]) -> float:
     return float(min(np.min(distance(s, points)) for s in shapes))
 
 
-def hand_clearance(shapes: Sequence[Shape], pos: np.ndarray, rot: np.ndarray,
-                   closures: Sequence[float] | None = None) -> float:
+def hand_clearance(shapes: Sequence[Shape], pos: np.ndarray, rot: np.ndarray, closures: Sequence[float] | None = None) -> float:
     """Clearance of the hand with the pinch site at ``pos``, ``rot``: the palm and wrist, plus the fingers at
     ``closures`` (one per finger; ``None`` leaves the fingers out)."""
     local = [hand.palm_points()]

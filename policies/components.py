@@ -73,4 +73,6 @@ def make_oracle(params: OracleParams, env: Any) -> Any:
 @VERIFIERS.register("schedule", params=ScheduleParams, routes=("advance", "continue", "finish"))
 def make_schedule(params: ScheduleParams, env: Any) -> ScheduleVerifier:
     """Advance after a fixed number of chunks, judging nothing."""
-    return ScheduleVerifier(params.chunks or {}, params.default, fill=params.fill, max_steps=getattr(env, "max_steps", 0), horizon=params.horizon)
+    return ScheduleVerifier(
+        params.chunks or {}, params.default, fill=params.fill, max_steps=getattr(env, "max_steps", 0), horizon=params.horizon
+    )

@@ -81,8 +81,9 @@ class ScriptedExpert:
     def _chunk(self, world: Any, motion: Motion, horizon: int) -> np.ndarray:
         chunk = np.zeros((horizon, 9))
         if motion.waypoints:
-            chunk[:, :6] = self._planner.plan(world.arm_qpos, world.finger_qpos, motion.waypoints, horizon,
-                                              lin_speed=motion.speed, arm_qvel=world.arm_qvel)
+            chunk[:, :6] = self._planner.plan(
+                world.arm_qpos, world.finger_qpos, motion.waypoints, horizon, lin_speed=motion.speed, arm_qvel=world.arm_qvel
+            )
         else:
             hold = Waypoint(world.pinch_pos, world.pinch_rmat)
             chunk[:, :6] = self._planner.plan(world.arm_qpos, world.finger_qpos, [hold], horizon, arm_qvel=world.arm_qvel)
@@ -91,7 +92,7 @@ class ScriptedExpert:
         if motion.then_after is not None and self._planner.passed:
             arrival = self._planner.passed[motion.then_after]
         if motion.then is not None and arrival is not None and arrival + 1 < horizon:
-            chunk[arrival + 1:, 6:] = self._finger_commands(world, motion.then, horizon - arrival - 1)
+            chunk[arrival + 1 :, 6:] = self._finger_commands(world, motion.then, horizon - arrival - 1)
         return np.clip(chunk, *self._bounds)
 
     def _finger_commands(self, world: Any, motion: Motion, horizon: int) -> np.ndarray:

@@ -85,21 +85,33 @@ def _best_grasp(world, obj: str, only: float | None = None) -> GraspPose:
         candidates = [min(candidates, key=lambda c: abs(wrap(c[0] - only)))]
     for yaw, half in candidates:
         # The hand moves toward the chosen grasp, which favours it more: a stateless hysteresis.
-        near = float(np.linalg.norm(body.pos[:2] - GRASP_CENTRE_Y * np.array([np.sin(yaw), -np.cos(yaw)])
-                                    - world.pinch_pos[:2]))
+        near = float(np.linalg.norm(body.pos[:2] - GRASP_CENTRE_Y * np.array([np.sin(yaw), -np.cos(yaw)]) - world.pinch_pos[:2]))
         turn = abs(wrap(yaw - world.pinch_yaw))
-        for tilt in (TILTS if shapes else (0.0,)):
+        for tilt in TILTS if shapes else (0.0,):
             rot = _tilted(yaw, float(tilt))
             pos, raised = _grasp_point(body, rot, half)
             clear, closures = _preshape(shapes, pos, rot, half)
             # A raised hand pinches the object near its top edge, where it slips out: a little is fine.
-            score = (_score(clear, abs(float(tilt)), half == body.grasp_half, turn) - 60 * raised - 10 * near
-                     - (10.0 if raised > MAX_RAISE else 0.0))
+            score = (
+                _score(clear, abs(float(tilt)), half == body.grasp_half, turn)
+                - 60 * raised
+                - 10 * near
+                - (10.0 if raised > MAX_RAISE else 0.0)
+            )
             if score > best_score:
                 best, best_score = (yaw, half, float(tilt), pos, rot, closures, clear), score
     yaw, half, tilt, pos, rot, closures, clear = best
-    return GraspPose(pos=pos, rot=rot, hover=pos - HOVER * rot[:, 2], yaw=yaw, half=half, tilt=abs(tilt),
-                     closures=closures, feasible=best_score > -5.0, clearance=float(clear))
+    return GraspPose(
+        pos=pos,
+        rot=rot,
+        hover=pos - HOVER * rot[:, 2],
+        yaw=yaw,
+        half=half,
+        tilt=abs(tilt),
+        closures=closures,
+        feasible=best_score > -5.0,
+        clearance=float(clear),
+    )
 
 
 def _grasp_point(body, rot: np.ndarray, half: float) -> tuple[np.ndarray, float]:

@@ -48,8 +48,7 @@ def down_rotation(yaw: float) -> np.ndarray:
 class ArmPlanner:
     """Plans ``(H, 6)`` arm velocity commands that drive the pinch site through waypoints."""
 
-    def __init__(self, robot, *, lin_speed: float = 0.3, ang_speed: float = 1.6, gain: float = 8.0,
-                 damping: float = 0.04) -> None:
+    def __init__(self, robot, *, lin_speed: float = 0.3, ang_speed: float = 1.6, gain: float = 8.0, damping: float = 0.04) -> None:
         self.robot = robot
         self.data = mujoco.MjData(robot.model)
         self.lin_speed, self.ang_speed, self.gain, self.damping = lin_speed, ang_speed, gain, damping
@@ -62,8 +61,16 @@ class ArmPlanner:
         #: last one); ``None`` where it never did.
         self.passed: list[int | None] = []
 
-    def plan(self, arm_qpos: np.ndarray, finger_qpos: np.ndarray, waypoints: Sequence[Waypoint], horizon: int,
-             *, lin_speed: float | None = None, arm_qvel: np.ndarray | None = None) -> np.ndarray:
+    def plan(
+        self,
+        arm_qpos: np.ndarray,
+        finger_qpos: np.ndarray,
+        waypoints: Sequence[Waypoint],
+        horizon: int,
+        *,
+        lin_speed: float | None = None,
+        arm_qvel: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Velocity commands for ``horizon`` control steps; holds still once the last waypoint is reached.
 
         Joint rates start from ``arm_qvel`` and change no faster than the servos can accelerate, so the
@@ -83,8 +90,11 @@ class ArmPlanner:
             mujoco.mj_kinematics(robot.model, data)
             mujoco.mj_comPos(robot.model, data)
             pos = data.site_xpos[robot.pinch_site]
-            while (index < len(waypoints) - 1 and k >= waypoints[index].dwell
-                   and np.linalg.norm(waypoints[index].pos - pos) < waypoints[index].tol):
+            while (
+                index < len(waypoints) - 1
+                and k >= waypoints[index].dwell
+                and np.linalg.norm(waypoints[index].pos - pos) < waypoints[index].tol
+            ):
                 self.passed[index] = k
                 index += 1
             goal = waypoints[index]

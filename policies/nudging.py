@@ -101,8 +101,7 @@ def _drag(world, obj: str) -> tuple[float, GraspPose | None]:
     body = world.objects[obj]
     away = np.array([*away_from_neighbour(world, obj), 0.0])
     period = body.grasp_period if body.grasp_period > 0 else 2 * np.pi
-    yaws = [wrap(body.yaw + k * period) for k in range(round(2 * np.pi / period))] if body.grasp_period > 0 \
-        else [world.pinch_yaw]
+    yaws = [wrap(body.yaw + k * period) for k in range(round(2 * np.pi / period))] if body.grasp_period > 0 else [world.pinch_yaw]
     best, best_cost = (DRAGS[-1], None), np.inf
     for yaw in yaws:
         turn = abs(wrap(yaw - world.pinch_yaw)) / WRIST_SPEED

@@ -24,7 +24,16 @@ def _lazy(module: str, name: str) -> Callable[..., Any]:
     return call
 
 
-def verb(name: str, doc: str, *, behaviour: str | None = None, done: str | None = None, holds: bool = False, grasps: bool = False, moves: bool = False) -> None:
+def verb(
+    name: str,
+    doc: str,
+    *,
+    behaviour: str | None = None,
+    done: str | None = None,
+    holds: bool = False,
+    grasps: bool = False,
+    moves: bool = False,
+) -> None:
     """Register plan verb ``name`` (behaviour ``policies.behaviours.<behaviour>``, check ``policies.checks.done_<done>``)."""
     meta = {"doc": doc, "holds": holds, "grasps": grasps, "moves": moves, "done": _lazy("policies.checks", f"done_{done or name}")}
     PLAN_VERBS.register(name, **meta)(_lazy("policies.behaviours", behaviour or name))
@@ -34,7 +43,13 @@ verb("approach", "`approach X`: hover the open hand over X, aligned with its gra
 verb("descend", "`descend X`: lower the open hand around X to the grasp pose", grasps=True, moves=True)
 verb("grasp", "`grasp X`: close the fingers on X until it is held", grasps=True)
 verb("lift", "`lift X`: raise the held X by `expert.lift_height`", holds=True, grasps=True, moves=True)
-verb("carry", "`carry X to T`: move the held X over T (a region, bin, place or object) at carrying height", holds=True, grasps=True, moves=True)
+verb(
+    "carry",
+    "`carry X to T`: move the held X over T (a region, bin, place or object) at carrying height",
+    holds=True,
+    grasps=True,
+    moves=True,
+)
 verb("lower", "`lower X to T`: lower the held X onto T until it rests just above its seat", holds=True, grasps=True, moves=True)
 verb("release", "`release X`: open the hand until X rests on its own")
 verb("press", "`press X`: push X down by `expert.press_depth` (Duplo studs click only under force)", moves=True)

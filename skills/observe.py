@@ -57,4 +57,4 @@ def update_world_state(ctx: SkillContext) -> None:
 
 def _features_of(obs: Observation, name: str) -> dict[str, np.ndarray]:
     prefix = f"{name}/"
-    return {k[len(prefix):]: np.array(v, copy=True) for k, v in obs.features.items() if k.startswith(prefix)}
+    return {k[len(prefix) :]: np.array(v, copy=True) for k, v in obs.features.items() if k.startswith(prefix)}

@@ -28,5 +28,10 @@ def verify_progress(ctx: SkillContext) -> SkillResult:
     verdict = ctx.verifier.verify(request)
     if verdict.failure:
         ctx.note_failure(verdict.failure, f"verifier: '{active.subgoal.text}' {verdict.failure}", **dict(verdict.evidence))
-    ctx.write("verification", Verification(verdict.route, verdict.done, active.index, ctx.chunks_on_subgoal, active.subgoal.text, verdict.failure, dict(verdict.evidence)))
+    ctx.write(
+        "verification",
+        Verification(
+            verdict.route, verdict.done, active.index, ctx.chunks_on_subgoal, active.subgoal.text, verdict.failure, dict(verdict.evidence)
+        ),
+    )
     return SkillResult(route=verdict.route)

@@ -15,7 +15,14 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def test_custom_task_written_in_a_user_config_dir(tmp_path: Path) -> None:
-    code, _, err = esk("run", "--config-dir", str(EXAMPLES / "custom_task" / "configs"), "task=my_cylinder_to_zone", "run.episodes=2", f"hydra.run.dir={tmp_path}")
+    code, _, err = esk(
+        "run",
+        "--config-dir",
+        str(EXAMPLES / "custom_task" / "configs"),
+        "task=my_cylinder_to_zone",
+        "run.episodes=2",
+        f"hydra.run.dir={tmp_path}",
+    )
     assert code == 0, err
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["task"] == "my_cylinder_to_zone" and summary["successes"] == 2
@@ -25,7 +32,9 @@ def test_custom_skill_plugged_in_by_yaml_and_one_function(tmp_path: Path, monkey
     monkeypatch.setenv("ESK_PLUGINS", "my_skills")
     monkeypatch.syspath_prepend(str(EXAMPLES / "custom_skill"))
     try:
-        code, _, err = esk("run", "--config-dir", str(EXAMPLES / "custom_skill" / "configs"), "loop=with_settle", f"hydra.run.dir={tmp_path}")
+        code, _, err = esk(
+            "run", "--config-dir", str(EXAMPLES / "custom_skill" / "configs"), "loop=with_settle", f"hydra.run.dir={tmp_path}"
+        )
         assert code == 0, err
         summary = json.loads((tmp_path / "summary.json").read_text())
         assert summary["loop"] == "with_settle" and summary["successes"] == 1

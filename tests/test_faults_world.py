@@ -39,7 +39,14 @@ def episode(task: str, fault: str, seed: int = 0) -> tuple[Any, list[Any], list[
 
 @pytest.mark.parametrize(
     ("kind", "code"),
-    [("nan_chunk", "chunk_nonfinite"), ("inf_chunk", "chunk_nonfinite"), ("wrong_shape_chunk", "chunk_schema"), ("long_chunk", "chunk_horizon"), ("empty_chunk", "chunk_horizon"), ("out_of_bounds_chunk", "chunk_bounds")],
+    [
+        ("nan_chunk", "chunk_nonfinite"),
+        ("inf_chunk", "chunk_nonfinite"),
+        ("wrong_shape_chunk", "chunk_schema"),
+        ("long_chunk", "chunk_horizon"),
+        ("empty_chunk", "chunk_horizon"),
+        ("out_of_bounds_chunk", "chunk_bounds"),
+    ],
 )
 def test_bad_chunks_are_rejected_before_mujoco_sees_them(kind: str, code: str) -> None:
     result, events, reached = episode("lift_brick", f"{{kind: {kind}, at_chunk: 3}}")

@@ -35,13 +35,24 @@ def test_episode_page_loads_in_headless_chromium_with_frames_and_timeline(run_di
     code, _, err = esk("report", str(run_dir), f"report.out={tmp_path}")
     assert code == 0, err
     page = tmp_path / "episodes" / "traces_episode_0000.html"
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}"]
+    flags = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={tmp_path / 'profile'}",
+    ]
     dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120, check=True).stdout
     assert dom.count('class="frame"') >= 8 and dom.count("data:image/png;base64,") >= 8  # camera frames, rendered by the page's script
     assert dom.count('class="seg ') >= 10 and 'class="seg recover"' in dom  # the phase timeline, recovery included
     assert "recovery regrasp for object_dropped" in dom and "success (finish)" in dom
     shot = tmp_path / "page.png"
-    subprocess.run([CHROMIUM, *flags, f"--screenshot={shot}", "--window-size=1100,900", page.as_uri()], capture_output=True, timeout=120, check=True)
+    subprocess.run(
+        [CHROMIUM, *flags, f"--screenshot={shot}", "--window-size=1100,900", page.as_uri()], capture_output=True, timeout=120, check=True
+    )
     assert shot.read_bytes()[:4] == b"\x89PNG"
 
 

@@ -222,7 +222,11 @@ def _check_components(app: AppConfig, compiled: CompiledLoop, params: Mapping[st
     perturbations = ENVS.entry(app.env.name).meta.get("perturbations", ())
     for i, fault in enumerate(app.faults):
         if fault.physical and fault.kind.value not in perturbations:
-            raise ConfigError(f"faults[{i}].kind", f"env '{app.env.name}' cannot perturb '{fault.kind.value}'", hint=f"it supports: {', '.join(perturbations) or 'none'}")
+            raise ConfigError(
+                f"faults[{i}].kind",
+                f"env '{app.env.name}' cannot perturb '{fault.kind.value}'",
+                hint=f"it supports: {', '.join(perturbations) or 'none'}",
+            )
     raise_all(fault_param_errors(app.faults, ENVS.entry(app.env.name).meta.get("fault_params", {})))
 
 

@@ -25,6 +25,7 @@ from engine.errors import ConfigError, did_you_mean
 
 FORMATS = ("task", "loop")
 
+
 def _cell(text: str) -> str:
     """Text safe inside a markdown table cell."""
     return text.replace("|", "\\|")

@@ -53,7 +53,9 @@ def compile_loop(spec: LoopSpec, path: str = "loop") -> CompiledLoop:
     _check_producer_order(spec, start, phases, skills, routes, edges, path)
     states = order + tuple(sorted({e.dest for e in edges} - set(order)))
     dispatch = dispatch_table(build_machine(states, start, edges))
-    return CompiledLoop(spec, order, start, phases, skills, routes, edges, dag, dict(spec.budgets), finish_requires, spec.roles, value_types, dispatch)
+    return CompiledLoop(
+        spec, order, start, phases, skills, routes, edges, dag, dict(spec.budgets), finish_requires, spec.roles, value_types, dispatch
+    )
 
 
 # ---------------------------------------------------------------- roles and value types
@@ -150,7 +152,7 @@ def _check(req: Requirement, spec: LoopSpec, path: str) -> Check:
         return Check(label=f"fresh({req})", kind=req)
     if len(req) != 1:
         raise ConfigError(path, f"a requirement names one predicate, got {sorted(req)}", hint="split it into one list item each")
-    (name, args), = req.items()
+    ((name, args),) = req.items()
     entry = PREDICATES.entry(name, f"{path}.{name}")
     args = dict(args or {})
     try:
@@ -178,7 +180,11 @@ def _compile_route(spec: LoopSpec, name: str, path: str) -> CompiledRoute:
             _known(kind, spec.artifacts, f"{path}.effect", f"artifact kind (written by effect '{route.effect}')")
         for redirect in entry.meta.get("redirects", ()):
             if redirect not in spec.routes:
-                raise ConfigError(f"{path}.effect", f"effect '{route.effect}' may redirect to route '{redirect}', which is not declared", hint=f"declare loop.routes.{redirect}")
+                raise ConfigError(
+                    f"{path}.effect",
+                    f"effect '{route.effect}' may redirect to route '{redirect}', which is not declared",
+                    hint=f"declare loop.routes.{redirect}",
+                )
     if route.budget is not None:
         _known(route.budget, spec.budgets, f"{path}.budget", "budget")
     if route.on_exhausted is not None:
@@ -204,7 +210,11 @@ def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> Co
             raise ConfigError(f"{path}.post[{i}]", f"post names '{kind}', which the skill does not write", hint=f"add it to {path}.writes")
     requires = tuple(_check(r, spec, f"{path}.requires[{i}]") for i, r in enumerate(skill.requires))
     if skill.chunk is not None and skill.chunk.artifact not in skill.writes:
-        raise ConfigError(f"{path}.chunk.artifact", f"chunks are stored as '{skill.chunk.artifact}', which the skill does not write", hint=f"add it to {path}.writes")
+        raise ConfigError(
+            f"{path}.chunk.artifact",
+            f"chunks are stored as '{skill.chunk.artifact}', which the skill does not write",
+            hint=f"add it to {path}.writes",
+        )
     for i, route in enumerate(skill.routes):
         _known(route, spec.routes, f"{path}.routes[{i}]", "route")
     for code, failure in skill.failures.items():
@@ -251,10 +261,14 @@ def _check_default(f: PayloadField, path: str) -> None:
     ok = ok and (f.choices is None or value in f.choices)
     ok = ok and (f.min is None or value >= f.min) and (f.max is None or value <= f.max)
     if not ok:
-        raise ConfigError(path, f"default {value!r} does not satisfy its own schema", value=value, hint="fix default, type, min, max or choices")
+        raise ConfigError(
+            path, f"default {value!r} does not satisfy its own schema", value=value, hint="fix default, type, min, max or choices"
+        )
 
 
-def _compile_phase(spec: LoopSpec, name: str, order: tuple[str, ...], skills: Mapping[str, CompiledSkill], finish: bool, path: str) -> CompiledPhase:
+def _compile_phase(
+    spec: LoopSpec, name: str, order: tuple[str, ...], skills: Mapping[str, CompiledSkill], finish: bool, path: str
+) -> CompiledPhase:
     phase = spec.phases[name]
     exit_checks = tuple(_check(r, spec, f"{path}.exit[{i}]") for i, r in enumerate(phase.exit))
     nxt = phase.next
@@ -320,7 +334,9 @@ def _route_sources(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: 
     return sources
 
 
-def _edges(spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill], routes: Mapping[str, CompiledRoute]) -> tuple[Edge, ...]:
+def _edges(
+    spec: LoopSpec, phases: Mapping[str, CompiledPhase], skills: Mapping[str, CompiledSkill], routes: Mapping[str, CompiledRoute]
+) -> tuple[Edge, ...]:
     edges: list[Edge] = []
     for pname, phase in phases.items():
         if phase.next is not None:

@@ -102,7 +102,9 @@ class ContextBuilder:
         self.store.world_changed(ev.env_steps)
 
     def _failure(self, ev: FailureRecorded) -> None:
-        self.errors.append({"step": ev.step, "kind": "infra" if ev.infra else "failure", "code": ev.code, "source": ev.source, "detail": ev.message})
+        self.errors.append(
+            {"step": ev.step, "kind": "infra" if ev.infra else "failure", "code": ev.code, "source": ev.source, "detail": ev.message}
+        )
 
     def _transition(self, ev: PhaseChanged) -> None:
         self.phase = ev.dest
@@ -144,7 +146,13 @@ class ContextBuilder:
     def _artifact_entry(self, kind: str) -> dict[str, Any]:
         art = self.store.get(kind)
         assert art is not None  # kinds() lists only existing artifacts
-        return {"version": art.version, "fresh": self.store.is_fresh(kind), "producer": art.producer, "step": art.step, "summary": art.value}
+        return {
+            "version": art.version,
+            "fresh": self.store.is_fresh(kind),
+            "producer": art.producer,
+            "step": art.step,
+            "summary": art.value,
+        }
 
     def _budgets(self, step: int) -> dict[str, dict[str, int]]:
         out = {}
@@ -191,7 +199,9 @@ def to_prompt(ctx: dict[str, Any]) -> str:
     lines.append("Artifacts:")
     for kind, art in ctx["artifacts"].items():
         state = "fresh" if art["fresh"] else "STALE"
-        lines.append(f"  {kind} v{art['version']} ({state}, by {art['producer']} at step {art['step']}): {json.dumps(art['summary'], default=str)}")
+        lines.append(
+            f"  {kind} v{art['version']} ({state}, by {art['producer']} at step {art['step']}): {json.dumps(art['summary'], default=str)}"
+        )
     if ctx["errors"]:
         lines.append("Recent errors:")
         lines.extend(f"  step {e['step']}: {e['kind']} {e['code']} {e.get('detail', '')}".rstrip() for e in ctx["errors"])

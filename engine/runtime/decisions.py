@@ -42,8 +42,6 @@ class BlockCode(str, Enum):
     chunk_bounds = "chunk_bounds"  # outside the action bounds
 
 
-
-
 @dataclass(frozen=True, slots=True)
 class RunSkill:
     """Run skill ``skill`` with ``payload``; ``phase`` is the stage the proposer believes it is in."""

@@ -28,7 +28,14 @@ from engine.types import ActionChunk, ActionSpec, ActReply, ActRequest, Executio
 class Episode:
     """One episode in progress: owns ``s_t`` and every change to it."""
 
-    def __init__(self, compiled: CompiledLoop, env: EnvAdapter, action_spec: ActionSpec, emit: Callable[[Event], None], next_request_id: Callable[[], int]) -> None:
+    def __init__(
+        self,
+        compiled: CompiledLoop,
+        env: EnvAdapter,
+        action_spec: ActionSpec,
+        emit: Callable[[Event], None],
+        next_request_id: Callable[[], int],
+    ) -> None:
         self.compiled = compiled
         self.env = env
         self.action_spec = action_spec
@@ -45,11 +52,24 @@ class Episode:
         with whatever it made stale."""
         expected = self.compiled.value_types.get(kind)
         if expected is not None and not isinstance(value, expected):
-            raise ContractViolation(f"'{producer}' wrote a {type(value).__name__} as '{kind}', which the loop declares as type '{self.compiled.spec.artifacts[kind].type}'")
+            raise ContractViolation(
+                f"'{producer}' wrote a {type(value).__name__} as '{kind}', which the loop declares as type '{self.compiled.spec.artifacts[kind].type}'"
+            )
         state = self.state
         before = self._fresh_dependents(kind)
         art = state.store.write(kind, value, producer, state.step)
-        self.emit(ArtifactWritten(state.step, kind=kind, version=art.version, producer=producer, deps=dict(art.deps), world=art.world, summary=summarize(value), value=value))
+        self.emit(
+            ArtifactWritten(
+                state.step,
+                kind=kind,
+                version=art.version,
+                producer=producer,
+                deps=dict(art.deps),
+                world=art.world,
+                summary=summarize(value),
+                value=value,
+            )
+        )
         self._announce_stale(kind, before)
         return art
 
@@ -77,12 +97,32 @@ class Episode:
         self.state.failures.append(failure)
         if self._failure_kind is not None:
             self.write(self._failure_kind, failure, producer=failure.source)
-        self.emit(FailureRecorded(failure.step, phase=failure.phase, source=failure.source, code=failure.code, infra=failure.infra, route=failure.route, message=failure.message, evidence=failure.evidence))
+        self.emit(
+            FailureRecorded(
+                failure.step,
+                phase=failure.phase,
+                source=failure.source,
+                code=failure.code,
+                infra=failure.infra,
+                route=failure.route,
+                message=failure.message,
+                evidence=failure.evidence,
+            )
+        )
 
     def block(self, decision: dict[str, Any], blocked: Blocked) -> None:
         """Record a refused decision (or chunk) with the admissible set of this step."""
         state = self.state
-        self.emit(DecisionBlocked(state.step, phase=state.phase, decision=decision, code=blocked.code.value, detail=blocked.detail, admissible=list(state.admissible)))
+        self.emit(
+            DecisionBlocked(
+                state.step,
+                phase=state.phase,
+                decision=decision,
+                code=blocked.code.value,
+                detail=blocked.detail,
+                admissible=list(state.admissible),
+            )
+        )
 
     # ------------------------------------------------------------ acting
 
@@ -91,7 +131,9 @@ class Episode:
         chunk depends on, as the store holds them now — when the request is built."""
         store = self.state.store
         volatile = store.dag.volatile
-        context = tuple((k, store.version(k), stamp_of(store.value(k)) if k in volatile else None) for k in store.dag.depends_on[chunk_kind])
+        context = tuple(
+            (k, store.version(k), stamp_of(store.value(k)) if k in volatile else None) for k in store.dag.depends_on[chunk_kind]
+        )
         return self._next_request_id(), context
 
     def act(self, skill: CompiledSkill, reply: Any, request: ActRequest, action_type: str | None = None) -> ExecutionReport:
@@ -131,5 +173,15 @@ class Episode:
                 state.count_chunk()
                 active = state.store.value(self._subgoal_kind) if self._subgoal_kind else None
                 text = getattr(getattr(active, "subgoal", None), "text", None)
-                self.emit(ChunkExecuted(state.step, skill=skill.name, horizon=chunk.horizon, executed=executed, env_steps=env.steps, subgoal=text, seconds=dt))
+                self.emit(
+                    ChunkExecuted(
+                        state.step,
+                        skill=skill.name,
+                        horizon=chunk.horizon,
+                        executed=executed,
+                        env_steps=env.steps,
+                        subgoal=text,
+                        seconds=dt,
+                    )
+                )
         return ExecutionReport(chunk.horizon, executed, env.steps, truncated, dt)

@@ -192,7 +192,21 @@ class ModelCalled(Event):
 
 EVENT_TYPES: dict[str, type[Event]] = {
     cls.type: cls
-    for cls in (EpisodeStart, DecisionMade, DecisionBlocked, SkillRan, ArtifactWritten, ArtifactDiscarded, Invalidated, ChunkExecuted, FaultInjected, FailureRecorded, PhaseChanged, EpisodeEnd, ModelCalled)
+    for cls in (
+        EpisodeStart,
+        DecisionMade,
+        DecisionBlocked,
+        SkillRan,
+        ArtifactWritten,
+        ArtifactDiscarded,
+        Invalidated,
+        ChunkExecuted,
+        FaultInjected,
+        FailureRecorded,
+        PhaseChanged,
+        EpisodeEnd,
+        ModelCalled,
+    )
 }
 _FIELDS: dict[type[Event], tuple[str, ...]] = {cls: tuple(f.name for f in dataclasses.fields(cls)) for cls in EVENT_TYPES.values()}
 

@@ -39,7 +39,16 @@ class FaultKind(str, Enum):
     diverge = "diverge"
 
 
-CHUNK_FAULTS = frozenset({FaultKind.nan_chunk, FaultKind.inf_chunk, FaultKind.wrong_shape_chunk, FaultKind.long_chunk, FaultKind.empty_chunk, FaultKind.out_of_bounds_chunk})
+CHUNK_FAULTS = frozenset(
+    {
+        FaultKind.nan_chunk,
+        FaultKind.inf_chunk,
+        FaultKind.wrong_shape_chunk,
+        FaultKind.long_chunk,
+        FaultKind.empty_chunk,
+        FaultKind.out_of_bounds_chunk,
+    }
+)
 PHYSICAL_FAULTS = frozenset({FaultKind.drop_held, FaultKind.push, FaultKind.diverge})
 
 

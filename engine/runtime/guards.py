@@ -130,7 +130,10 @@ def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: Episode
     if not 0 < a.shape[0] <= max_horizon:
         return Blocked(BlockCode.chunk_horizon, f"H={a.shape[0]} outside 0 < H <= {max_horizon}")
     if tuple(a.shape[1:]) != tuple(spec.shape) or a.dtype.kind != "f" or chunk.action_type != spec.action_type:
-        return Blocked(BlockCode.chunk_schema, f"chunk {a.dtype}{list(a.shape)} '{chunk.action_type}' does not match {spec.action_type} {list(spec.shape)}")
+        return Blocked(
+            BlockCode.chunk_schema,
+            f"chunk {a.dtype}{list(a.shape)} '{chunk.action_type}' does not match {spec.action_type} {list(spec.shape)}",
+        )
     stale = _stale_context(chunk, state, chunk_kind, env_steps)
     if stale:
         return Blocked(BlockCode.chunk_stale, stale)

@@ -158,7 +158,11 @@ class AgentLoop:
         ep = self._episode = Episode(self.compiled, self.env, self.action_spec, self._emit, self._request_ids.__next__)
         state = ep.state
         reset_failure = self._reset(seed, ep)
-        self._emit(EpisodeStart(0, task=self.env.task_name, seed=seed, instruction=self.env.instruction, loop=self.compiled.spec.name, episode=episode))
+        self._emit(
+            EpisodeStart(
+                0, task=self.env.task_name, seed=seed, instruction=self.env.instruction, loop=self.compiled.spec.name, episode=episode
+            )
+        )
         if reset_failure is not None:
             ep.record_failure(reset_failure)
             state.done = "infra"
@@ -200,7 +204,19 @@ class AgentLoop:
         done, total = plan.progress if plan is not None else (0, 0)
         timers = dict(self.timers)
         timers["engine"] = max(0.0, wall - sum(v for k, v in timers.items() if k != "skills"))
-        result = EpisodeResult(episode, seed, success, state.done or "", self.env.steps, wall, stats.to_dict(), timers, done, total, extra={"finish_reason": state.finish_reason})
+        result = EpisodeResult(
+            episode,
+            seed,
+            success,
+            state.done or "",
+            self.env.steps,
+            wall,
+            stats.to_dict(),
+            timers,
+            done,
+            total,
+            extra={"finish_reason": state.finish_reason},
+        )
         self._emit(EpisodeEnd(state.step, reason=result.reason, success=success, env_steps=self.env.steps, stats=result.to_summary()))
         return result
 
@@ -215,7 +231,11 @@ class AgentLoop:
         try:
             d = self.scheduler.propose(DecisionView(self, ep, options))
         except Exception as e:  # noqa: BLE001 - a scheduler that cannot answer (a server down) ends the episode as infra
-            ep.record_failure(Failure(state.step, "scheduler", state.phase, getattr(e, "code", "scheduler_failed"), True, None, f"{type(e).__name__}: {e}"))
+            ep.record_failure(
+                Failure(
+                    state.step, "scheduler", state.phase, getattr(e, "code", "scheduler_failed"), True, None, f"{type(e).__name__}: {e}"
+                )
+            )
             state.done = "infra"
             return
         finally:
@@ -257,7 +277,18 @@ class AgentLoop:
         dt = time.perf_counter() - t0
         self.timers["skills"] += dt
         status = "ok" if failure is None else "failed"
-        self._emit(SkillRan(state.step, phase=phase, skill=skill.name, status=status, writes=list(ctx.written), route=route, failure=failure.code if failure else None, seconds=dt))
+        self._emit(
+            SkillRan(
+                state.step,
+                phase=phase,
+                skill=skill.name,
+                status=status,
+                writes=list(ctx.written),
+                route=route,
+                failure=failure.code if failure else None,
+                seconds=dt,
+            )
+        )
         if failure is not None:
             ep.record_failure(failure)
         if route is not None and state.done is None:
@@ -291,7 +322,18 @@ class AgentLoop:
         while route.budget and not state.budget_left(route.budget):
             fallback = route.on_exhausted if route.on_exhausted not in tried else None
             message = f"route '{route.name}': budget '{route.budget}' spent"
-            ep.record_failure(Failure(state.step, "runtime", state.phase, "budget_exhausted", False, fallback, message, {"budget": route.budget, "route": route.name}))
+            ep.record_failure(
+                Failure(
+                    state.step,
+                    "runtime",
+                    state.phase,
+                    "budget_exhausted",
+                    False,
+                    fallback,
+                    message,
+                    {"budget": route.budget, "route": route.name},
+                )
+            )
             if fallback is None:
                 state.done = f"budget:{route.budget}"
                 return

@@ -87,7 +87,9 @@ class _Client:
 
     def _check_write(self, kind: str, verb: str) -> None:
         if kind not in self._writes:
-            raise ContractViolation(f"'{self._producer}' {verb} '{kind}', which its contract does not declare (writes: {sorted(self._writes)})")
+            raise ContractViolation(
+                f"'{self._producer}' {verb} '{kind}', which its contract does not declare (writes: {sorted(self._writes)})"
+            )
 
     def write(self, kind: str, value: Any) -> Artifact:
         """Store a new version of a declared output (dependents go stale automatically)."""
@@ -99,7 +101,9 @@ class _Client:
 class SkillContext(_Client):
     """Passed to every skill call: ``fn(ctx, **payload)``."""
 
-    def __init__(self, episode: Episode, skill: CompiledSkill, payload: Mapping[str, Any], env: EnvView, components: Mapping[str, Any]) -> None:
+    def __init__(
+        self, episode: Episode, skill: CompiledSkill, payload: Mapping[str, Any], env: EnvView, components: Mapping[str, Any]
+    ) -> None:
         super().__init__(episode, skill.name, skill.writes)
         self.skill = skill
         self.payload = dict(payload)

@@ -88,7 +88,9 @@ class SkillSpec(Strict):
 
     fn: str = Field(description="a registered skill name, not an import path")
     doc: str = Field("", description="what the skill does")
-    reads: list[str | dict[str, ReadSpec]] = Field([], description="artifact kinds read; each must exist and (unless fresh: false) be fresh")
+    reads: list[str | dict[str, ReadSpec]] = Field(
+        [], description="artifact kinds read; each must exist and (unless fresh: false) be fresh"
+    )
     optional: list[str] = Field([], description="artifact kinds read if present, fresh or not")
     writes: list[str] = Field([], description="artifact kinds it writes (an undeclared write is a contract violation)")
     post: list[str] | None = Field(None, description="kinds that must be written on success (default: writes)")
@@ -168,4 +170,6 @@ class LoopSpec(Strict):
     finish: FinishSpec = Field(FinishSpec(), description="when FinishRun is allowed")
     budgets: dict[str, PositiveInt] = Field(description="'steps' (decisions per episode) is required")
     context: ContextSpec = Field(ContextSpec(), description="how much history the compact context Ψ keeps")
-    roles: RolesSpec = Field(RolesSpec(), description="which declared names play the roles the generic runtime knows (plan, subgoal, failure, …)")
+    roles: RolesSpec = Field(
+        RolesSpec(), description="which declared names play the roles the generic runtime knows (plan, subgoal, failure, …)"
+    )

@@ -57,11 +57,18 @@ def validate_toy_task(data: Mapping[str, Any]) -> ToyTaskSpec:
     for obj, region in spec.success.items():
         for path, name, pool in ((f"task.success.{obj}", obj, spec.objects), (f"task.success.{obj}", region, spec.regions)):
             if name not in pool:
-                raise ConfigError(path, f"unknown name '{name}'", value=name, hint=did_you_mean(name, pool) or f"declare it in task.{'objects' if pool is spec.objects else 'regions'}")
+                raise ConfigError(
+                    path,
+                    f"unknown name '{name}'",
+                    value=name,
+                    hint=did_you_mean(name, pool) or f"declare it in task.{'objects' if pool is spec.objects else 'regions'}",
+                )
     for i, text in enumerate(spec.plan):
         for arg in Subgoal.parse(text).args:
             if arg not in names:
-                raise ConfigError(f"task.plan[{i}]", f"subgoal '{text}' names '{arg}', which the scene lacks", value=arg, hint=did_you_mean(arg, names))
+                raise ConfigError(
+                    f"task.plan[{i}]", f"subgoal '{text}' names '{arg}', which the scene lacks", value=arg, hint=did_you_mean(arg, names)
+                )
     return spec
 
 
@@ -134,7 +141,9 @@ class ToyEnv:
 
     def world(self) -> ToyWorld:
         """A snapshot of the privileged state."""
-        return ToyWorld(self._gripper.copy(), self._closure, self._held, {n: p.copy() for n, p in self._objects.items()}, dict(self.task.regions))
+        return ToyWorld(
+            self._gripper.copy(), self._closure, self._held, {n: p.copy() for n, p in self._objects.items()}, dict(self.task.regions)
+        )
 
     def entities(self) -> dict[str, str]:
         """Objects are props, regions are regions."""

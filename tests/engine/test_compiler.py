@@ -143,7 +143,11 @@ CASES = {
 def test_mini_loop_compiles() -> None:
     c = build(mini())
     assert c.order == ("a", "b")
-    assert {(e.trigger, e.source, e.dest) for e in c.edges} == {("advance", "a", "b"), ("finish", "b", "FINISH"), ("route_done", "b", "FINISH")}
+    assert {(e.trigger, e.source, e.dest) for e in c.edges} == {
+        ("advance", "a", "b"),
+        ("finish", "b", "FINISH"),
+        ("route_done", "b", "FINISH"),
+    }
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -179,7 +183,9 @@ def test_default_loop_snapshot() -> None:
     snap = json.dumps(compile_loop(default_loop()).snapshot(), indent=2, sort_keys=True) + "\n"
     if os.environ.get("UPDATE_SNAPSHOTS"):
         SNAPSHOT.write_text(snap)
-    assert SNAPSHOT.exists(), f"{SNAPSHOT} is missing: a snapshot test without its snapshot cannot fail; run with UPDATE_SNAPSHOTS=1 once and commit it"
+    assert SNAPSHOT.exists(), (
+        f"{SNAPSHOT} is missing: a snapshot test without its snapshot cannot fail; run with UPDATE_SNAPSHOTS=1 once and commit it"
+    )
     assert snap == SNAPSHOT.read_text(), "compiled default loop changed: rerun with UPDATE_SNAPSHOTS=1 and review the diff"
 
 

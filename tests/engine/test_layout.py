@@ -78,6 +78,20 @@ def test_the_engine_names_no_upper_layer() -> None:
     for path in ENGINE.rglob("*.py"):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in ast.walk(tree):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             bad = [n for n in names if n.split(".")[0] in UPPER]
             assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def test_the_public_api_lists_what_it_exports_and_each_name_loads() -> None:
+    import engine
+
+    assert sorted(engine.__all__) == sorted(engine._EXPORTS)  # noqa: SLF001
+    for name in engine.__all__:
+        assert getattr(engine, name) is not None

@@ -30,14 +30,24 @@ class CheckedEnv(ToyEnv):
         super().step(action)
 
 
-def toy_loop(overrides: list[str] | None = None, *, verifier: Any = None, scheduler: Any = None, faults: list[dict] | None = None) -> tuple[AgentLoop, CheckedEnv]:
+def toy_loop(
+    overrides: list[str] | None = None, *, verifier: Any = None, scheduler: Any = None, faults: list[dict] | None = None
+) -> tuple[AgentLoop, CheckedEnv]:
     v = validated(TOY + list(overrides or []))
     env = CheckedEnv(v.task)
     actor: Any = ToyExpert(8)
     world: Any = env
     if faults:
         actor, world, injector = with_faults(actor, env, [FaultSpec(**f) for f in faults], 0)
-    loop = AgentLoop(v.compiled, world, scheduler or globals()["scheduler"]("rule", v.compiled), actor=actor, verifier=verifier or ToyOracle(), planner=_planner(), strict=True)
+    loop = AgentLoop(
+        v.compiled,
+        world,
+        scheduler or globals()["scheduler"]("rule", v.compiled),
+        actor=actor,
+        verifier=verifier or ToyOracle(),
+        planner=_planner(),
+        strict=True,
+    )
     if faults:
         injector.on_fire = loop.note_fault
     return loop, env
@@ -50,7 +60,7 @@ def _planner() -> Any:
 @pytest.mark.parametrize("task", ["toy_pick", "toy_sort"])
 def test_rule_scheduler_solves_toy_tasks(task: str) -> None:
     v = validated(TOY + [f"task={task}"])
-    loop, c = build_loop(v)
+    loop, _ = build_loop(v)
     for seed in range(3):
         r = loop.run_episode(seed)
         assert r.success and r.reason == "finish", (seed, r.reason)
@@ -70,7 +80,14 @@ def test_episode_is_deterministic_per_seed() -> None:
 
 @pytest.mark.parametrize(
     ("kind", "code"),
-    [("nan_chunk", "chunk_nonfinite"), ("inf_chunk", "chunk_nonfinite"), ("wrong_shape_chunk", "chunk_schema"), ("long_chunk", "chunk_horizon"), ("empty_chunk", "chunk_horizon"), ("out_of_bounds_chunk", "chunk_bounds")],
+    [
+        ("nan_chunk", "chunk_nonfinite"),
+        ("inf_chunk", "chunk_nonfinite"),
+        ("wrong_shape_chunk", "chunk_schema"),
+        ("long_chunk", "chunk_horizon"),
+        ("empty_chunk", "chunk_horizon"),
+        ("out_of_bounds_chunk", "chunk_bounds"),
+    ],
 )
 def test_bad_chunks_are_rejected_before_the_world_sees_them(kind: str, code: str) -> None:
     loop, env = toy_loop(faults=[{"kind": kind, "at_chunk": 2}])
@@ -86,7 +103,7 @@ def test_bad_chunks_are_rejected_before_the_world_sees_them(kind: str, code: str
 
 
 def test_stale_observation_never_authorizes_an_action() -> None:
-    loop, env = toy_loop(faults=[{"kind": "stale_observation", "times": 3}])
+    loop, _ = toy_loop(faults=[{"kind": "stale_observation", "times": 3}])
     rec = Recorder()
     result = loop.run_episode(0, observers=[rec])
     assert len(rec.of(FaultInjected)) == 3
@@ -121,7 +138,9 @@ def test_without_recovery_a_drop_fails_the_episode() -> None:
 
 
 def test_verifier_budget_exhaustion_falls_back_to_recovery_with_evidence() -> None:
-    loop, _ = toy_loop(["loop.budgets.chunks_per_subgoal=2", "loop.budgets.recoveries=1"], verifier=QueueVerifier(["continue"] * 50, default="continue"))
+    loop, _ = toy_loop(
+        ["loop.budgets.chunks_per_subgoal=2", "loop.budgets.recoveries=1"], verifier=QueueVerifier(["continue"] * 50, default="continue")
+    )
     rec = Recorder()
     result = loop.run_episode(0, observers=[rec])
     codes = [e.code for e in rec.of(FailureRecorded)]
@@ -142,6 +161,7 @@ def test_replayed_decisions_are_guarded_with_typed_codes() -> None:
         "not a decision",
         FinishRun("done"),
     ]
+
     class Replay:  # proposes the list as given, junk included
         def __init__(self) -> None:
             self.queue = list(decisions)
@@ -152,7 +172,15 @@ def test_replayed_decisions_are_guarded_with_typed_codes() -> None:
     loop, env = toy_loop(scheduler=Replay())
     rec = Recorder()
     result = loop.run_episode(0, observers=[rec])
-    assert [e.code for e in rec.of(DecisionBlocked)] == ["exit_unmet", "not_admissible", "wrong_phase", "missing_input", "bad_payload", "unknown_skill", "invalid_decision"]
+    assert [e.code for e in rec.of(DecisionBlocked)] == [
+        "exit_unmet",
+        "not_admissible",
+        "wrong_phase",
+        "missing_input",
+        "bad_payload",
+        "unknown_skill",
+        "invalid_decision",
+    ]
     assert [e.skill for e in rec.of(SkillRan)] == ["capture_observation"]
     assert result.reason == "finish" and env.actions == []
     assert rec.of(DecisionBlocked)[0].admissible == ["run:capture_observation", "finish"]
@@ -185,7 +213,9 @@ def test_strict_mode_reraises_a_skills_unmapped_exception() -> None:
     with pytest.raises(RuntimeError, match="scripted crash"):
         loop.run_episode(0)
     # a failure the contract knows (SkillFailure / InfraFailure) is still evidence, not an exception
-    loop, _ = toy_loop(["loop.skills.update_world_state.fn=scripted", "+loop.skills.update_world_state.params.script=[infra:sensor_down,ok]"])
+    loop, _ = toy_loop(
+        ["loop.skills.update_world_state.fn=scripted", "+loop.skills.update_world_state.params.script=[infra:sensor_down,ok]"]
+    )
     assert loop.run_episode(0).success
 
 
@@ -277,7 +307,9 @@ def test_a_reply_to_a_request_whose_context_changed_is_stale() -> None:
             loop_ep.write("observation", env.observe(), producer="test")
             return super().act(request)
 
-    loop = AgentLoop(v.compiled, env, scheduler("rule", v.compiled), actor=Recapture(8), verifier=ToyOracle(), planner=_planner(), strict=True)
+    loop = AgentLoop(
+        v.compiled, env, scheduler("rule", v.compiled), actor=Recapture(8), verifier=ToyOracle(), planner=_planner(), strict=True
+    )
     rec = Recorder()
     loop.run_episode(0, observers=[rec])
     stale = [b for b in rec.of(DecisionBlocked) if b.code == "chunk_stale"]

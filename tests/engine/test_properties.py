@@ -108,7 +108,6 @@ class AuditedEnv(ToyEnv):
         super().step(action)
 
 
-
 FAULTS = st.lists(st.sampled_from([k.value for k in FaultKind if k is not FaultKind.diverge]), max_size=3)  # the toy world cannot diverge
 
 

@@ -23,4 +23,6 @@ def test_unknown_name_says_did_you_mean_and_where() -> None:
     reg.register("verify_progress")(lambda: None)
     with pytest.raises(RegistryError) as err:
         reg.get("verify_progres", "loop.skills.v.fn")
-    assert err.value.one_line() == "loop.skills.v.fn: unknown skill 'verify_progres'; did you mean 'verify_progress'? known: verify_progress"
+    assert (
+        err.value.one_line() == "loop.skills.v.fn: unknown skill 'verify_progres'; did you mean 'verify_progress'? known: verify_progress"
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -15,10 +16,26 @@ from tests.helpers import esk
 
 
 def row(seed: int, success: bool, **extra: Any) -> dict[str, Any]:
-    base = {"episode": seed, "seed": seed, "success": success, "reason": "finish", "env_steps": 100, "decisions": 50, "blocked": 1, "chunks": 6,
-            "recoveries": 1, "infra_failures": 0, "agent_failures": 0, "subgoals_done": 2 if success else 1, "subgoals_total": 2, "wall_s": 1.0,
-            "time_s": {"env": 0.5, "actor": 0.2, "verifier": 0.1, "scheduler": 0.01, "engine": 0.05},
-            "blocked_by_code": {"stale_input": 1}, "failures_by_code": {} if success else {"object_dropped": 1}, "infra_by_code": {}}
+    base = {
+        "episode": seed,
+        "seed": seed,
+        "success": success,
+        "reason": "finish",
+        "env_steps": 100,
+        "decisions": 50,
+        "blocked": 1,
+        "chunks": 6,
+        "recoveries": 1,
+        "infra_failures": 0,
+        "agent_failures": 0,
+        "subgoals_done": 2 if success else 1,
+        "subgoals_total": 2,
+        "wall_s": 1.0,
+        "time_s": {"env": 0.5, "actor": 0.2, "verifier": 0.1, "scheduler": 0.01, "engine": 0.05},
+        "blocked_by_code": {"stale_input": 1},
+        "failures_by_code": {} if success else {"object_dropped": 1},
+        "infra_by_code": {},
+    }
     base.update(extra)
     return base
 
@@ -54,7 +71,7 @@ def test_report_numbers_from_a_hand_built_sweep(tmp_path: Path) -> None:
 
 def test_report_writes_json_markdown_and_plots(tmp_path: Path) -> None:
     root = sweep(tmp_path)
-    write_report(ReportSpec(dir=str(root), pages=0), Console(file=open("/dev/null", "w")))
+    write_report(ReportSpec(dir=str(root), pages=0), Console(file=io.StringIO()))
     out = root / "report"
     assert json.loads((out / "report.json").read_text())["macro"]["full"] == 0.625
     for name in ("success_by_ablation", "success_by_task", "time_breakdown"):
@@ -63,7 +80,11 @@ def test_report_writes_json_markdown_and_plots(tmp_path: Path) -> None:
 
 def test_report_of_a_missing_dir_is_a_config_error() -> None:
     code, _, err = esk("report", "/no/such/dir")
-    assert code == 2 and err == "esk: config error: report.dir: '/no/such/dir' is not a directory; give the run or sweep dir of `esk run` (it holds summary.json files)\n"
+    assert (
+        code == 2
+        and err
+        == "esk: config error: report.dir: '/no/such/dir' is not a directory; give the run or sweep dir of `esk run` (it holds summary.json files)\n"
+    )
 
 
 def test_interrupted_sweep_resumes_without_losing_or_double_counting(tmp_path: Path) -> None:

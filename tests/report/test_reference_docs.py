@@ -20,8 +20,8 @@ def test_the_docs_page_is_in_sync_with_the_models(what: str) -> None:
 
 
 def test_the_task_reference_names_every_field_verb_predicate_and_shape() -> None:
-    from envs import physical, predicates
     from engine.registry import PLAN_VERBS
+    from envs import physical, predicates
     from envs.task_spec import ExpertSpec, PropSpec, TaskSpec
 
     text = reference("task")

@@ -42,14 +42,31 @@ def drive(env: Any, seed: int, *, horizon: int = 16, faults: tuple[dict[str, Any
     actor, world, injector = make_expert(v.params["actor"], env), env, None
     if faults:
         actor, world, injector = with_faults(actor, env, [FaultSpec(**f) for f in faults], seed)
-    loop = AgentLoop(v.compiled, world, RuleScheduler(v.compiled), actor=actor, verifier=make_oracle(v.params["verifier"], env), planner=TemplatePlanner(), strict=True)
+    loop = AgentLoop(
+        v.compiled,
+        world,
+        RuleScheduler(v.compiled),
+        actor=actor,
+        verifier=make_oracle(v.params["verifier"], env),
+        planner=TemplatePlanner(),
+        strict=True,
+    )
     if injector is not None:
         injector.on_fire = loop.note_fault
     events: list[Any] = []
     result = loop.run_episode(seed, observers=[_Collect(events)])
-    verdicts = [(e.summary["text"], e.summary["route"], e.summary["failure"]) for e in events if e.type == "artifact" and e.kind == "verification"]
+    verdicts = [
+        (e.summary["text"], e.summary["route"], e.summary["failure"]) for e in events if e.type == "artifact" and e.kind == "verification"
+    ]
     fired = [e.kind for e in events if e.type == "fault"]
-    return {"success": result.success, "verdicts": verdicts, "faults": fired, "recoveries": result.stats["recoveries"], "steps": result.env_steps, "result": result}
+    return {
+        "success": result.success,
+        "verdicts": verdicts,
+        "faults": fired,
+        "recoveries": result.stats["recoveries"],
+        "steps": result.env_steps,
+        "result": result,
+    }
 
 
 class _Collect:

@@ -258,5 +258,7 @@ def test_replay_takes_a_perturbation_from_the_recording(tmp_path):
 def test_a_builtin_prop_too_wide_for_the_hand_is_flagged_at_check():
     code, out, _ = esk("check", "task=lift_large_box")
     assert code == 0
-    assert "note: task.builtin: 'box' of lift_large_box is 0.18 m across; the open hand spans 0.108 m, so a pinch grasp cannot succeed" in out
+    assert (
+        "note: task.builtin: 'box' of lift_large_box is 0.18 m across; the open hand spans 0.108 m, so a pinch grasp cannot succeed" in out
+    )
     assert "note:" not in esk("check", "task=lift_brick")[1]

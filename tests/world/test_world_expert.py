@@ -23,8 +23,9 @@ def test_expert_solves_seed_0(world_env, driver, name):
     assert result["verdicts"][-1][1] == "finish"
 
 
-@pytest.mark.parametrize(("name", "seeds"), [("lift_brick", (1, 2)), ("put_box_in_zone", (1, 2)),
-                                             ("stack_two_boxes", (1,)), ("cued_zone", (1, 2))])
+@pytest.mark.parametrize(
+    ("name", "seeds"), [("lift_brick", (1, 2)), ("put_box_in_zone", (1, 2)), ("stack_two_boxes", (1,)), ("cued_zone", (1, 2))]
+)
 def test_expert_solves_more_episodes(world_env, driver, name, seeds):
     for seed in seeds:
         assert driver(world_env(name), seed)["success"], (name, seed)

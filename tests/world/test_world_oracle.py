@@ -44,7 +44,7 @@ def test_drop_during_carry_is_detected_and_regrasping_recovers(world_env, driver
     failures = [v for v in result["verdicts"] if v[1] == "recover"]
     assert failures[0] == (next(t for t in env.plan_template if t.startswith("carry")), "recover", "object_dropped")
     texts = [v[0] for v in result["verdicts"]]
-    after = texts[texts.index(failures[0][0]) + 1:]
+    after = texts[texts.index(failures[0][0]) + 1 :]
     assert after[0].startswith("approach") and any(t.startswith("grasp") for t in after)
     assert result["success"] and result["recoveries"] == 1
 

@@ -58,15 +58,18 @@ def test_unknown_prop_in_success_names_the_key_path_and_following_the_hint_fixes
     assert validate_task(broken).name == "put_box_in_zone"
 
 
-@pytest.mark.parametrize(("edit", "path"), [
-    (lambda c: c["plan"].append("fly red_box"), "task.plan[6]"),
-    (lambda c: c["plan"].append("carry red_box to grean_zone"), "task.plan[6]"),
-    (lambda c: c.__setitem__("max_stepz", 3), "task.max_stepz"),
-    (lambda c: c.__setitem__("builtin", "lift_brick"), "task"),
-    (lambda c: c["scene"]["props"]["red_box"].__setitem__("shape", "cone"), "task.scene.props.red_box.shape"),
-    (lambda c: c.__setitem__("success", {"inside": ["red_box", "green_zone"]}), "task.success"),
-    (lambda c: c["scene"]["place"].pop("red_box"), "task.scene.place.red_box"),
-])
+@pytest.mark.parametrize(
+    ("edit", "path"),
+    [
+        (lambda c: c["plan"].append("fly red_box"), "task.plan[6]"),
+        (lambda c: c["plan"].append("carry red_box to grean_zone"), "task.plan[6]"),
+        (lambda c: c.__setitem__("max_stepz", 3), "task.max_stepz"),
+        (lambda c: c.__setitem__("builtin", "lift_brick"), "task"),
+        (lambda c: c["scene"]["props"]["red_box"].__setitem__("shape", "cone"), "task.scene.props.red_box.shape"),
+        (lambda c: c.__setitem__("success", {"inside": ["red_box", "green_zone"]}), "task.success"),
+        (lambda c: c["scene"]["place"].pop("red_box"), "task.scene.place.red_box"),
+    ],
+)
 def test_invalid_tasks_report_where(edit, path):
     cfg = _raw("put_box_in_zone")
     edit(cfg)
@@ -91,27 +94,43 @@ def _world(box_pos, held=None, latched=frozenset()):
     base = Body(pos=np.array([0.1, 0.0, 0.02]), quat=np.array([1.0, 0, 0, 0]), half=np.full(3, 0.02), vel=np.zeros(3))
     start = Body(pos=np.array([0.0, 0.0, 0.02]), quat=np.array([1.0, 0, 0, 0]), half=np.full(3, 0.02), vel=np.zeros(3))
     zone = Region(center=np.array([0.0, 0.0, 0.03]), half=np.array([0.05, 0.05, 0.03]))
-    return WorldState(step=0, episode=1, task="t", objects={"box": box, "base": base}, regions={"zone": zone},
-                      pinch_pos=np.zeros(3), pinch_rmat=np.eye(3), arm_qpos=np.zeros(6), arm_qvel=np.zeros(6),
-                      finger_qpos=np.full(3, 0.15), finger_qvel=np.zeros(3), held=held, initial={"box": start},
-                      aliases={"cued": "zone"}, latched=latched)
+    return WorldState(
+        step=0,
+        episode=1,
+        task="t",
+        objects={"box": box, "base": base},
+        regions={"zone": zone},
+        pinch_pos=np.zeros(3),
+        pinch_rmat=np.eye(3),
+        arm_qpos=np.zeros(6),
+        arm_qvel=np.zeros(6),
+        finger_qpos=np.full(3, 0.15),
+        finger_qvel=np.zeros(3),
+        held=held,
+        initial={"box": start},
+        aliases={"cued": "zone"},
+        latched=latched,
+    )
 
 
 NAMES = {"box": "prop", "base": "prop", "zone": "region", "cued": "alias"}
 
 
-@pytest.mark.parametrize(("tree", "where", "expected"), [
-    ({"in_region": ["box", "zone"]}, [0.01, 0.0, 0.02], True),
-    ({"in_region": ["box", "zone"]}, [0.2, 0.0, 0.02], False),
-    ({"in_region": ["box", "cued"]}, [0.01, 0.0, 0.02], True),
-    ({"on_top_of": ["box", "base"]}, [0.1, 0.005, 0.06], True),
-    ({"on_top_of": ["box", "base"]}, [0.1, 0.005, 0.1], False),
-    ({"not": {"in_region": ["box", "zone"]}}, [0.2, 0.0, 0.02], True),
-    ({"any": [{"in_region": ["box", "zone"]}, {"on_top_of": ["box", "base"]}]}, [0.1, 0.0, 0.06], True),
-    ({"all": [{"in_region": ["box", "zone"]}, {"held": "box"}]}, [0.0, 0.0, 0.02], False),
-    ({"lifted": {"object": "box", "height": 0.05}}, [0.0, 0.0, 0.08], True),
-    ({"near": {"object": "box", "to": "base", "within": 0.05}}, [0.07, 0.0, 0.02], True),
-])
+@pytest.mark.parametrize(
+    ("tree", "where", "expected"),
+    [
+        ({"in_region": ["box", "zone"]}, [0.01, 0.0, 0.02], True),
+        ({"in_region": ["box", "zone"]}, [0.2, 0.0, 0.02], False),
+        ({"in_region": ["box", "cued"]}, [0.01, 0.0, 0.02], True),
+        ({"on_top_of": ["box", "base"]}, [0.1, 0.005, 0.06], True),
+        ({"on_top_of": ["box", "base"]}, [0.1, 0.005, 0.1], False),
+        ({"not": {"in_region": ["box", "zone"]}}, [0.2, 0.0, 0.02], True),
+        ({"any": [{"in_region": ["box", "zone"]}, {"on_top_of": ["box", "base"]}]}, [0.1, 0.0, 0.06], True),
+        ({"all": [{"in_region": ["box", "zone"]}, {"held": "box"}]}, [0.0, 0.0, 0.02], False),
+        ({"lifted": {"object": "box", "height": 0.05}}, [0.0, 0.0, 0.08], True),
+        ({"near": {"object": "box", "to": "base", "within": 0.05}}, [0.07, 0.0, 0.02], True),
+    ],
+)
 def test_predicates(tree, where, expected):
     tree = predicates.parse(tree, "task.success", NAMES)
     assert tree.evaluate(_world(where)) is expected
@@ -131,8 +150,10 @@ def test_plan_subgoals_parse_with_targets():
 
 
 def test_validation_and_light_modules_import_no_simulator():
-    code = ("import sys; import envs, envs.task_spec, envs.tasks, policies, policies.oracle, policies.checks;"
-            "envs.tasks.load_task('place_brick');"
-            "bad = [m for m in ('mujoco', 'dm_control') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
-    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    code = (
+        "import sys; import envs, envs.task_spec, envs.tasks, policies, policies.oracle, policies.checks;"
+        "envs.tasks.load_task('place_brick');"
+        "bad = [m for m in ('mujoco', 'dm_control') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
+    )
+    result = subprocess.run([sys.executable, "-c", code], check=False, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stdout + result.stderr
