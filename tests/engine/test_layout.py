@@ -92,6 +92,6 @@ def test_the_engine_names_no_upper_layer() -> None:
 def test_the_public_api_lists_what_it_exports_and_each_name_loads() -> None:
     import engine
 
-    assert sorted(engine.__all__) == sorted(engine._EXPORTS)  # noqa: SLF001
+    assert sorted(engine.__all__) == sorted(engine._EXPORTS)
     for name in engine.__all__:
         assert getattr(engine, name) is not None
