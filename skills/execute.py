@@ -5,12 +5,32 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 
 from engine.errors import InfraFailure
+from enum import Enum
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt
+
 from engine.registry import SKILLS
+
+
+class Conditioning(str, Enum):
+    """What the actor is conditioned on."""
+
+    subgoal = "subgoal"
+    task = "task"
+
 from engine.runtime.skill_context import SkillContext
 from engine.types import ActiveSubgoal, Observation, Subgoal
 
 
-@SKILLS.register("execute_chunk")
+class ExecuteParams(BaseModel):
+    """``execute_chunk``'s params."""
+
+    model_config = ConfigDict(extra="forbid")
+    conditioning: Conditioning = Field(Conditioning.subgoal, description="subgoal, or task: the actor gets only the instruction (the no_subtask ablation)")
+    horizon: PositiveInt | None = Field(None, description="actions per chunk (default: the actor's own horizon)")
+
+
+@SKILLS.register("execute_chunk", params=ExecuteParams)
 def execute_chunk(ctx: SkillContext) -> None:
     """One chunk for the active subgoal (or, with ``conditioning: task``, for the whole instruction)."""
     if ctx.actor is None:
@@ -18,8 +38,8 @@ def execute_chunk(ctx: SkillContext) -> None:
     active: ActiveSubgoal = ctx.read("subgoal")
     obs: Observation = ctx.read("observation")
     plan = ctx.read("plan")
-    horizon = int(ctx.params.get("horizon") or getattr(ctx.actor, "horizon", 16))
-    whole_task = ctx.params.get("conditioning", "subgoal") == "task"  # the actor is not told which subgoal is active
+    horizon = int(ctx.params["horizon"] or getattr(ctx.actor, "horizon", 16))
+    whole_task = ctx.params["conditioning"] == Conditioning.task  # the actor is not told which subgoal is active
     request = ctx.request(
         instruction=ctx.instruction,
         subgoal=None if whole_task else active.subgoal,

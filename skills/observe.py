@@ -7,9 +7,18 @@ from typing import Any
 import numpy as np
 
 from engine.errors import SkillFailure
+from pydantic import BaseModel, ConfigDict, Field
+
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
 from engine.types import Observation, Subgoal
+
+
+class UnboundParams(BaseModel):
+    """Params of the skills that check names against the scene."""
+
+    model_config = ConfigDict(extra="forbid")
+    allow_unbound: list[str] = Field([], description="plan names that need no scene entity (e.g. remembered places)")
 
 
 @SKILLS.register("capture_observation")
@@ -18,7 +27,7 @@ def capture_observation(ctx: SkillContext) -> None:
     ctx.write("observation", ctx.env.capture())
 
 
-@SKILLS.register("ground_objects")
+@SKILLS.register("ground_objects", params=UnboundParams)
 def ground_objects(ctx: SkillContext) -> None:
     """Bind every name the plan template mentions to a scene entity and to the sensor keys that report it.
 
@@ -34,7 +43,7 @@ def ground_objects(ctx: SkillContext) -> None:
         for arg in Subgoal.parse(text).args:
             if arg in entities:
                 names[arg] = {"kind": entities[arg], "sensors": sorted(k for k in obs.data if k.startswith(f"{arg}/"))}
-            elif arg not in ctx.params.get("allow_unbound", ()):
+            elif arg not in ctx.params["allow_unbound"]:
                 missing.append(arg)
     if missing:
         raise SkillFailure("grounding_failed", f"the scene has no {sorted(set(missing))}", missing=sorted(set(missing)))

@@ -6,6 +6,7 @@ import numpy as np
 
 from engine.errors import InfraFailure, SkillFailure
 from engine.registry import SKILLS
+from skills.observe import UnboundParams
 from engine.runtime.skill_context import SkillContext
 from engine.types import ActiveSubgoal, Observation, Readiness
 
@@ -18,13 +19,13 @@ _CODES = {
 }
 
 
-@SKILLS.register("check_readiness")
+@SKILLS.register("check_readiness", params=UnboundParams)
 def check_readiness(ctx: SkillContext) -> None:
     """Run the preflight checks and write the readiness report; raise the first failure's code."""
     active: ActiveSubgoal = ctx.read("subgoal")
     obs: Observation = ctx.read("observation")
     entities = ctx.env.entities()
-    unbound = set(ctx.params.get("allow_unbound", ()))
+    unbound = set(ctx.params["allow_unbound"])
     checks = {
         "robot_state_ok": all(np.isfinite(v).all() for v in obs.features.values() if np.asarray(v).dtype.kind == "f"),
         "subgoal_grounded": all(a in entities or a in unbound for a in active.subgoal.args),

@@ -49,6 +49,7 @@ class CompiledSkill:
     max_horizon: int | None
     chunk_artifact: str | None
     readable: frozenset[str] = frozenset()  # reads, optional reads and writes: what the skill may read
+    params: Mapping[str, Any] = field(default_factory=dict)  # ``spec.params`` validated by the skill's schema, defaults filled
 
     @property
     def physical(self) -> bool:

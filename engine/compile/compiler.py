@@ -13,11 +13,11 @@ import itertools
 from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
 
 from engine.compile.compiled import Check, CompiledLoop, CompiledPhase, CompiledRoute, CompiledSkill, Edge
 from engine.compile.machine import build_machine, dispatch_table
-from engine.errors import ConfigError, unknown_name
+from engine.errors import ConfigError, did_you_mean, unknown_name
 from engine.registry import EFFECTS, PREDICATES, SKILLS
 from engine.runtime.artifacts import ArtifactDag
 from engine.spec.loop import AUTO, FINISH, TERMINALS, LoopSpec, PayloadField, Requirement, SkillSpec
@@ -197,7 +197,9 @@ def _compile_route(spec: LoopSpec, name: str, path: str) -> CompiledRoute:
 
 
 def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> CompiledSkill:
-    fn = SKILLS.get(skill.fn, f"{path}.fn")
+    entry = SKILLS.entry(skill.fn, f"{path}.fn")
+    fn = entry.fn
+    params = _skill_params(entry.meta.get("params"), skill, f"{path}.params")
     reads = tuple(skill.read_kinds())
     for i, (kind, _) in enumerate(reads):
         _known(kind, spec.artifacts, f"{path}.reads[{i}]", "artifact kind")
@@ -235,7 +237,25 @@ def _compile_skill(spec: LoopSpec, name: str, skill: SkillSpec, path: str) -> Co
         max_horizon=skill.chunk.max_horizon if skill.chunk else None,
         chunk_artifact=skill.chunk.artifact if skill.chunk else None,
         readable=frozenset(k for k, _ in reads) | frozenset(skill.optional) | frozenset(skill.writes),
+        params=params,
     )
+
+
+def _skill_params(model: type[BaseModel] | None, skill: SkillSpec, path: str) -> dict[str, Any]:
+    """``params`` checked against the schema the callable was registered with (none: it takes no params)."""
+    if model is None:
+        if skill.params:
+            raise ConfigError(f"{path}.{next(iter(skill.params))}", f"skill '{skill.fn}' takes no params", hint=f"remove {path}")
+        return {}
+    try:
+        return model.model_validate(dict(skill.params)).model_dump()
+    except ValidationError as e:
+        first = e.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        if first["type"] == "extra_forbidden":
+            hint = did_you_mean(str(first["loc"][0]), model.model_fields) or f"known params: {', '.join(model.model_fields)}"
+            raise ConfigError(f"{path}.{where}", f"unknown param of skill '{skill.fn}'", hint=hint) from None
+        raise ConfigError(f"{path}.{where}", f"{first['msg']} (got {first.get('input')!r})", hint=f"see the params of skill '{skill.fn}'") from None
 
 
 def _payload_model(skill: str, fields: Mapping[str, PayloadField], path: str) -> type[BaseModel] | None:

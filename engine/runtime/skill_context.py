@@ -107,7 +107,7 @@ class SkillContext(_Client):
         super().__init__(episode, skill.name, skill.writes)
         self.skill = skill
         self.payload = dict(payload)
-        self.params: Mapping[str, Any] = skill.spec.params
+        self.params: Mapping[str, Any] = skill.params
         self.env = env
         self.actor = components.get("actor")
         self.verifier = components.get("verifier")

@@ -275,12 +275,22 @@ class QueueVerifier:
         return Verdict(self.default, done=self.default in ("advance", "finish"))
 
 
-@SKILLS.register("noop")
+class _NoopParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    horizon: int = Field(1, ge=1, description="length of the zero chunk a physical no-op acts with")
+
+
+class _ScriptParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    script: list[str] = Field(["ok"], description="one entry per call, cycling: ok, fail:CODE, infra:CODE, route:NAME, raise")
+
+
+@SKILLS.register("noop", params=_NoopParams)
 def noop(ctx: SkillContext) -> None:
     """Write every declared output with a placeholder; a physical skill first acts with a zero chunk."""
     value: Any = {"by": ctx.skill.name, "loop_step": ctx.step}
     if ctx.skill.physical:
-        horizon = int(ctx.params.get("horizon", 1))
+        horizon = int(ctx.params["horizon"])
         request = ctx.request(instruction="", subgoal=None, observation={}, horizon=horizon)
         value = ctx.act(np.zeros((horizon, *ctx.env.action_spec.shape)), request)
     for kind in ctx.skill.post:
@@ -288,10 +298,10 @@ def noop(ctx: SkillContext) -> None:
             ctx.write(kind, value)
 
 
-@SKILLS.register("scripted")
+@SKILLS.register("scripted", params=_ScriptParams)
 def scripted(ctx: SkillContext) -> SkillResult | None:
     """Follow ``params.script`` (one entry per call, cycling): ok, fail:CODE, infra:CODE, route:NAME, raise."""
-    script = list(ctx.params.get("script", ["ok"]))
+    script = list(ctx.params["script"])
     calls = ctx._state.skill_calls[ctx.skill.name]
     entry = str(script[(calls - 1) % len(script)])
     verb, _, arg = entry.partition(":")

@@ -201,3 +201,25 @@ def test_spec_is_not_mutated_by_compile() -> None:
     data = copy.deepcopy(mini())
     build(data)
     assert data == mini()
+
+
+PARAM_ERRORS = {
+    "+loop.skills.recover.params.regrasp_form=lift": "loop.skills.recover.params.regrasp_form: unknown param of skill 'recover'; did you mean 'regrasp_from'?",
+    "loop.skills.recover.params.strategies.object_dropped=regrab": "loop.skills.recover.params.strategies.object_dropped: Input should be 'retry', 'regrasp', 'replan', 'reobserve', 'skip' or 'abort' (got 'regrab')",
+    "loop.skills.execute_chunk.params.conditioning=tsk": "loop.skills.execute_chunk.params.conditioning: Input should be 'subgoal' or 'task' (got 'tsk')",
+    "+loop.skills.verify_progress.params.x=1": "loop.skills.verify_progress.params.x: skill 'verify_progress' takes no params; remove loop.skills.verify_progress.params",
+}
+
+
+@pytest.mark.parametrize("override", sorted(PARAM_ERRORS))
+def test_skill_params_are_checked_against_the_skills_schema(override: str) -> None:
+    """Before, ``params`` was a free dict: a typo passed `esk check` and misbehaved at run time."""
+    with pytest.raises(ConfigError) as err:
+        compile_loop(validate_model(LoopSpec, compose([override])["loop"], "loop"))
+    assert err.value.one_line().startswith(PARAM_ERRORS[override])
+
+
+def test_skill_params_come_validated_with_their_defaults() -> None:
+    c = compile_loop(validate_model(LoopSpec, compose(["loop.skills.recover.params.regrasp_from=lift"])["loop"], "loop"))
+    assert c.skills["recover"].params["regrasp_from"] == "lift"
+    assert c.skills["execute_chunk"].params["horizon"] is None  # default filled in
