@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-
-from engine.errors import InfraFailure
 from enum import Enum
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
+from engine.errors import InfraFailure
 from engine.registry import SKILLS
 
 
@@ -18,6 +17,7 @@ class Conditioning(str, Enum):
     subgoal = "subgoal"
     task = "task"
 
+
 from engine.runtime.skill_context import SkillContext
 from engine.types import ActiveSubgoal, Observation, Subgoal
 
@@ -26,7 +26,9 @@ class ExecuteParams(BaseModel):
     """``execute_chunk``'s params."""
 
     model_config = ConfigDict(extra="forbid")
-    conditioning: Conditioning = Field(Conditioning.subgoal, description="subgoal, or task: the actor gets only the instruction (the no_subtask ablation)")
+    conditioning: Conditioning = Field(
+        Conditioning.subgoal, description="subgoal, or task: the actor gets only the instruction (the no_subtask ablation)"
+    )
     horizon: PositiveInt | None = Field(None, description="actions per chunk (default: the actor's own horizon)")
 
 

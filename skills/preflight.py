@@ -6,9 +6,9 @@ import numpy as np
 
 from engine.errors import InfraFailure, SkillFailure
 from engine.registry import SKILLS
-from skills.observe import UnboundParams
 from engine.runtime.skill_context import SkillContext
 from engine.types import ActiveSubgoal, Observation, Readiness
+from skills.observe import UnboundParams
 
 #: Failure code for each check, in the order they are reported.
 _CODES = {

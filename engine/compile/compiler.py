@@ -255,7 +255,9 @@ def _skill_params(model: type[BaseModel] | None, skill: SkillSpec, path: str) ->
         if first["type"] == "extra_forbidden":
             hint = did_you_mean(str(first["loc"][0]), model.model_fields) or f"known params: {', '.join(model.model_fields)}"
             raise ConfigError(f"{path}.{where}", f"unknown param of skill '{skill.fn}'", hint=hint) from None
-        raise ConfigError(f"{path}.{where}", f"{first['msg']} (got {first.get('input')!r})", hint=f"see the params of skill '{skill.fn}'") from None
+        raise ConfigError(
+            f"{path}.{where}", f"{first['msg']} (got {first.get('input')!r})", hint=f"see the params of skill '{skill.fn}'"
+        ) from None
 
 
 def _payload_model(skill: str, fields: Mapping[str, PayloadField], path: str) -> type[BaseModel] | None:
