@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from pydantic import Field
 
 from engine.errors import InfraFailure, SkillFailure
 from engine.registry import SKILLS
@@ -19,15 +20,42 @@ _CODES = {
 }
 
 
-@SKILLS.register("check_readiness", params=UnboundParams)
+class ReadinessParams(UnboundParams):
+    """``check_readiness``'s params."""
+
+    max_joint_speed: float = Field(100.0, gt=0, description="rad/s (or m/s) above which a `*joints_vel` reading means the physics diverged")
+
+
+def robot_state_ok(obs: Observation) -> bool:
+    """Every float reading is finite."""
+    return all(np.isfinite(v).all() for v in obs.features.values() if np.asarray(v).dtype.kind == "f")
+
+
+def diverged(obs: Observation, max_joint_speed: float) -> dict[str, float]:
+    """Joints moving faster than a physical robot can — the simulation diverged (key -> speed; empty if none)."""
+    out = {}
+    for key, value in obs.features.items():
+        a = np.abs(np.asarray(value, dtype=float))
+        if key.endswith("joints_vel") and a.size and np.isfinite(a).all() and a.max() > max_joint_speed:
+            out[key] = float(a.max())
+    return out
+
+
+@SKILLS.register("check_readiness", params=ReadinessParams)
 def check_readiness(ctx: SkillContext) -> None:
     """Run the preflight checks and write the readiness report; raise the first failure's code."""
     active: ActiveSubgoal = ctx.read("subgoal")
     obs: Observation = ctx.read("observation")
     entities = ctx.env.entities()
     unbound = set(ctx.params["allow_unbound"])
+    speeds = diverged(obs, ctx.params["max_joint_speed"])
+    if speeds:
+        ctx.write("readiness", Readiness(False, {"physics_sane": False}, "physics_sane"))
+        raise InfraFailure(
+            "physics_diverged", f"joints faster than {ctx.params['max_joint_speed']} rad/s: the simulation diverged", speeds=speeds
+        )
     checks = {
-        "robot_state_ok": all(np.isfinite(v).all() for v in obs.features.values() if np.asarray(v).dtype.kind == "f"),
+        "robot_state_ok": robot_state_ok(obs),
         "subgoal_grounded": all(a in entities or a in unbound for a in active.subgoal.args),
         "time_left": ctx.env.steps < ctx.env.max_steps,
         "actor_available": ctx.actor is not None and bool(ctx.actor.available()),

@@ -77,3 +77,23 @@ def test_a_broken_simulator_is_an_infrastructure_failure_not_a_crash() -> None:
     assert result.stats["infra_by_code"] == {"physics_diverged": 1} and result.stats["agent_failures"] == 0
     assert result.reason == "abort" and not result.success
     assert events[-1].type == "end"
+
+
+def test_a_divergence_between_steps_is_seen_by_the_next_observation_and_caught_by_preflight() -> None:
+    """Before, observe() returned the last step's cached reading: 1e9 rad/s joints were observed at 0.009."""
+    import numpy as np
+
+    from envs import make_env
+    from skills.preflight import diverged
+
+    env = make_env("lift_brick")
+    try:
+        env.reset(0)
+        env.step(np.zeros(9))
+        assert diverged(env.observe(), 100.0) == {}
+        env.perturb("diverge")
+        obs = env.observe()
+        assert np.abs(obs.data["jaco_arm/joints_vel"]).max() > 1e8
+        assert diverged(obs, 100.0)["jaco_arm/joints_vel"] > 1e8
+    finally:
+        env.close()

@@ -27,7 +27,7 @@ skills:
     fn: check_readiness
     reads: [subgoal, observation]
     writes: [readiness]
-    failures: {actor_unavailable: {infra: true, route: recover}, subgoal_unknown: {route: abort}}
+    failures: {actor_unavailable: {infra: true, route: recover}, subgoal_unknown: {route: abort}, physics_diverged: {infra: true, route: abort}}
   execute_chunk:
     fn: execute_chunk
     reads: [subgoal, observation, readiness]

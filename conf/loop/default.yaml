@@ -58,6 +58,7 @@ skills:
       subgoal_unknown: {route: replan}
       time_exhausted: {doc: "the episode's time is up; the loop ends by itself"}
       robot_state_invalid: {route: reobserve}
+      physics_diverged: {infra: true, route: abort, doc: "joints faster than a robot can move: the simulation broke"}
   execute_chunk:
     fn: execute_chunk
     doc: one bounded chunk from the actor, validated by R_act before the simulator sees it
