@@ -50,8 +50,13 @@ def resolve(cfg: DictConfig) -> tuple[Validated, dict[str, Any]]:
     return validate_config(resolved), resolved
 
 
+#: Keys whose (literal) values are secrets too, wherever they are (``scheduler.api_key=…`` on the command line).
+SECRET_KEYS = frozenset({"api_key", "apikey", "token", "password", "secret"})
+
+
 def secrets_of(cfg: DictConfig) -> tuple[list[str], list[str]]:
-    """(key paths, values) of the config's ``${oc.env:…}`` values: never copied into outputs."""
+    """(key paths, values) of the config's secrets — ``${oc.env:…}`` values and literal values of
+    :data:`SECRET_KEYS` keys: never copied into outputs."""
     raw = OmegaConf.to_container(cfg, resolve=False)
     paths: list[str] = []
     stack: list[tuple[str, Any]] = [("", raw)]
@@ -61,7 +66,7 @@ def secrets_of(cfg: DictConfig) -> tuple[list[str], list[str]]:
             stack += [(f"{path}.{k}" if path else str(k), v) for k, v in node.items()]
         elif isinstance(node, list):
             stack += [(f"{path}[{i}]", v) for i, v in enumerate(node)]
-        elif isinstance(node, str) and "oc.env" in node:
+        elif isinstance(node, str) and ("oc.env" in node or (node and path.rsplit(".", 1)[-1].lower() in SECRET_KEYS)):
             paths.append(path)
     values = [str(OmegaConf.select(cfg, p)) for p in paths]
     return paths, [v for v in values if len(v) >= MIN_SECRET]
@@ -131,7 +136,7 @@ def run_app(cfg: DictConfig) -> float:
     run_dir = open_run_dir(v, resolved, out)  # refuses another config or a second writer: nothing written yet
     paths, secrets = secrets_of(cfg)
     _die_with_parent()
-    _write_hydra_files(cfg, out)
+    _write_hydra_files(cfg, out, secrets)
     _write_config(resolved, paths, secrets, out / "config.yaml")
     console = wide_console()
     live = v.app.run.progress if v.app.run.progress is not None else console.is_terminal
@@ -147,8 +152,8 @@ def run_app(cfg: DictConfig) -> float:
     return float(summary["success_rate"])
 
 
-def _write_hydra_files(cfg: DictConfig, out: Path) -> None:
-    """What Hydra writes into ``.hydra/`` (its own writing is off: it happens before esk validates)."""
+def _write_hydra_files(cfg: DictConfig, out: Path, secrets: list[str]) -> None:
+    """What Hydra writes into ``.hydra/`` (its own writing is off: it happens before esk validates), secrets redacted."""
     from hydra.core.utils import _save_config
 
     hydra_cfg = HydraConfig.get()
@@ -156,6 +161,15 @@ def _write_hydra_files(cfg: DictConfig, out: Path) -> None:
     _save_config(cfg, "config.yaml", subdir)
     _save_config(OmegaConf.create({"hydra": hydra_cfg}), "hydra.yaml", subdir)
     _save_config(hydra_cfg.overrides.task, "overrides.yaml", subdir)
+    from engine.record.trace import REDACTED
+
+    for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
+        path = subdir / name
+        if secrets and path.exists():
+            text = path.read_text(encoding="utf-8")
+            for secret in secrets:
+                text = text.replace(secret, REDACTED)
+            path.write_text(text, encoding="utf-8")
 
 
 def _write_config(resolved: dict[str, Any], paths: list[str], secrets: list[str], path: Path) -> None:

@@ -128,3 +128,13 @@ def test_envs_stay_built_across_runs_of_a_process() -> None:
     first = warm_env(validated(pick), compose(pick))
     assert warm_env(validated([*pick, "seed=9", "run.episodes=3"]), compose([*pick, "seed=9", "run.episodes=3"])) is first
     assert warm_env(validated(sort), compose(sort)) is not first
+
+
+def test_literal_api_keys_never_reach_the_outputs(esk, tmp_path: Path) -> None:
+    """A key given literally (``*.api_key=…`` on the command line) is a secret too."""
+    secret = "sk-literal-8c1d2e3f4a"
+    code, out, err = esk("run", *TOY, "run.episodes=1", f"+experiment.api_key={secret}", f"hydra.run.dir={tmp_path}")
+    assert code == 0, err
+    leaked = [name for name, data in snapshot(tmp_path).items() if secret.encode() in data]
+    assert leaked == [] and secret not in out + err
+    assert "api_key: <redacted>" in (tmp_path / "config.yaml").read_text()

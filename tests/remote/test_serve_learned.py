@@ -12,7 +12,6 @@ import pytest
 pytest.importorskip("learning.actor", reason="the learned actor (package learning/) is not on this branch yet")
 
 from tests.learning.conftest import collected, dataset, trained  # noqa: F401 - session fixtures: a tiny checkpoint
-
 from tests.remote.conftest import Served, run
 
 
