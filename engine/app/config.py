@@ -7,6 +7,8 @@ importing torch or MuJoCo. Every problem is a :class:`~engine.errors.ConfigError
 
 from __future__ import annotations
 
+import difflib
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import Enum
@@ -36,6 +38,10 @@ class ComponentConfig(BaseModel):
         return dict(self.model_extra or {})
 
 
+#: The most episodes one run dir holds (``run.episodes=1e9`` is a typo, not a plan).
+MAX_EPISODES = 1_000_000
+
+
 class TraceSpec(Strict):
     """What traces record."""
 
@@ -47,10 +53,12 @@ class TraceSpec(Strict):
 class RunSpec(Strict):
     """How ``esk run`` runs."""
 
-    episodes: PositiveInt = 1
+    episodes: PositiveInt = Field(1, le=MAX_EPISODES, description=f"at most {MAX_EPISODES:,} per run dir (sweep seeds for more)")
     progress: bool | None = Field(None, description="rich progress display; default: when stdout is a terminal")
     resume: bool = Field(True, description="skip episodes a previous run in the same dir completed")
-    strict: bool = Field(False, description="re-raise a skill's exception that its contract does not map (bugs fail loudly; on in the test suite)")
+    strict: bool = Field(
+        False, description="re-raise a skill's exception that its contract does not map (bugs fail loudly; on in the test suite)"
+    )
     trace: TraceSpec = TraceSpec()
 
 
@@ -92,7 +100,7 @@ class AppConfig(Strict):
     actor: ComponentConfig | None = None
     verifier: ComponentConfig | None = None
     planner: ComponentConfig | None = None
-    faults: list[FaultSpec] = []
+    faults: list[FaultSpec] = Field(default_factory=list)
     run: RunSpec = RunSpec()
     graph: GraphSpec = GraphSpec()
     seed: int = 0
@@ -125,6 +133,9 @@ def compose(overrides: list[str] | None = None, config_dir: str | None = None) -
     from hydra import initialize_config_module
     from omegaconf import OmegaConf
 
+    from engine.app import config_guard
+
+    config_guard.install()
     overrides = list(overrides or [])
     if config_dir is not None:
         overrides.append(f"hydra.searchpath=[file://{config_dir}]")
@@ -135,6 +146,10 @@ def compose(overrides: list[str] | None = None, config_dir: str | None = None) -
 
 def validate_config(data: Mapping[str, Any]) -> Validated:
     """Validate a composed config (a plain dict, resolved) end to end."""
+    from engine.app.config_guard import refuse_targets
+
+    refuse_targets(dict(data))
+    _finite(data, "")
     app = validate_model(AppConfig, dict(data), "")
     compiled = compile_loop(app.loop, "loop")
     params: dict[str, BaseModel | None] = {}
@@ -156,11 +171,30 @@ def validate_config(data: Mapping[str, Any]) -> Validated:
     return Validated(app, compiled, task, params)
 
 
+def _finite(node: Any, path: str) -> None:
+    """No NaN or infinity anywhere in the app config (the task's own fields are checked by its validator)."""
+    if isinstance(node, float) and not math.isfinite(node):
+        raise ConfigError(path, f"must be a finite number (got {node})", value=node, hint="write a number")
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            key = f"{path}.{k}" if path else str(k)
+            if key not in ("task", "hydra"):
+                _finite(v, key)
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _finite(v, f"{path}[{i}]")
+
+
 def _validate_task(app: AppConfig) -> Any:
     task = dict(app.task)
     world = task.pop("world", None) or next((n for n in ENVS if ENVS.entry(n).meta.get("default_world")), None)
     if world is not None and world != app.env.name:
-        raise ConfigError("task.world", f"task '{task.get('name', '?')}' is for env '{world}', but env is '{app.env.name}'", value=world, hint=f"add env={world} to the command line")
+        raise ConfigError(
+            "task.world",
+            f"task '{task.get('name', '?')}' is for env '{world}', but env is '{app.env.name}'",
+            value=world,
+            hint=f"add env={world} to the command line",
+        )
     validator = ENVS.entry(app.env.name).meta.get("validate_task")
     return validator(task) if validator else task
 
@@ -171,16 +205,28 @@ def _check_components(app: AppConfig, compiled: CompiledLoop, params: Mapping[st
         requestable = set().union(*(compiled.skills[s].routes for p in compiled.order for s in compiled.phases[p].skills))
         for route in VERIFIERS.entry(app.verifier.name).meta.get("routes", ()):
             if route not in requestable:
-                raise ConfigError("verifier.name", f"verifier '{app.verifier.name}' can answer '{route}', but no skill of the loop may request that route", hint=f"declare loop.routes.{route} and list it in the verify skill's routes")
+                raise ConfigError(
+                    "verifier.name",
+                    f"verifier '{app.verifier.name}' can answer '{route}', but no skill of the loop may request that route",
+                    hint=f"declare loop.routes.{route} and list it in the verify skill's routes",
+                )
     actor_horizon = getattr(params.get("actor"), "horizon", None)
     for name, skill in compiled.skills.items():
         horizon = skill.spec.params.get("horizon") or actor_horizon
         if skill.physical and horizon is not None and horizon > (skill.max_horizon or 0):
-            raise ConfigError(f"loop.skills.{name}.chunk.max_horizon", f"the actor's chunks (H={horizon}) exceed max_horizon={skill.max_horizon}", hint="raise max_horizon or lower the horizon (actor.horizon or the skill's params.horizon)")
+            raise ConfigError(
+                f"loop.skills.{name}.chunk.max_horizon",
+                f"the actor's chunks (H={horizon}) exceed max_horizon={skill.max_horizon}",
+                hint="raise max_horizon or lower the horizon (actor.horizon or the skill's params.horizon)",
+            )
     perturbations = ENVS.entry(app.env.name).meta.get("perturbations", ())
     for i, fault in enumerate(app.faults):
         if fault.physical and fault.kind.value not in perturbations:
-            raise ConfigError(f"faults[{i}].kind", f"env '{app.env.name}' cannot perturb '{fault.kind.value}'", hint=f"it supports: {', '.join(perturbations) or 'none'}")
+            raise ConfigError(
+                f"faults[{i}].kind",
+                f"env '{app.env.name}' cannot perturb '{fault.kind.value}'",
+                hint=f"it supports: {', '.join(perturbations) or 'none'}",
+            )
     raise_all(fault_param_errors(app.faults, ENVS.entry(app.env.name).meta.get("fault_params", {})))
 
 
@@ -192,7 +238,9 @@ def validate_model(model: type[M], data: Any, prefix: str) -> M:
     try:
         return model.model_validate(data)
     except ValidationError as e:
-        raise_all(_distinct([_config_error(model, one, data, prefix) for one in e.errors()]))
+        errors = _distinct([_config_error(model, one, data, prefix) for one in e.errors()])
+        typos = {_sibling(err.path, err.value) for err in errors if err.message.startswith("required key is missing;")}
+        raise_all([err for err in errors if err.path not in typos])  # a typo of a required key: said once, at the key
         raise  # unreachable: a ValidationError has at least one error
 
 
@@ -206,7 +254,7 @@ def _distinct(errors: list[ConfigError]) -> list[ConfigError]:
 
 
 def _config_error(model: type[BaseModel], first: Any, data: Any, prefix: str) -> ConfigError:
-    parts, node = _walk(first["loc"], data)
+    parts, _ = _walk(first["loc"], data)
     path = _join(prefix, parts)
     kind = first["type"]
     if kind == "extra_forbidden":
@@ -215,10 +263,31 @@ def _config_error(model: type[BaseModel], first: Any, data: Any, prefix: str) ->
         listing = f"known keys: {', '.join(sorted(allowed))}" if allowed else ""
         return ConfigError(path, "unknown key", value=parts[-1] if parts else None, hint=" ".join(x for x in (hint, listing) if x))
     if kind == "missing":
-        return ConfigError(path, "required key is missing", hint=f"set it in the YAML or add {path}=VALUE to the command line")
+        return _missing(model, parts, data, path)
     value = first.get("input")
     shown = f" (got {value!r})" if not isinstance(value, dict | list) else ""
     return ConfigError(path, f"{first['msg']}{shown}", value=value)
+
+
+def _sibling(path: str, name: Any) -> str:
+    parent = path.rsplit(".", 1)[0] if "." in path else ""
+    return f"{parent}.{name}" if parent else str(name)
+
+
+def _missing(model: type[BaseModel], parts: list[Any], data: Any, path: str) -> ConfigError:
+    """A required key is missing: point at the sibling key that looks like a typo of it."""
+    name = str(parts[-1]) if parts else ""
+    siblings: Any = data
+    for part in parts[:-1]:
+        siblings = siblings[part] if isinstance(siblings, Mapping | list) else None
+    known = set(_fields_at(model, parts[:-1], data))
+    unknown = [str(k) for k in siblings if str(k) not in known] if isinstance(siblings, Mapping) else []
+    close = difflib.get_close_matches(name, unknown, n=1, cutoff=0.6)
+    if close:
+        return ConfigError(
+            path, f"required key is missing; '{close[0]}' looks like a typo of it", value=close[0], hint=f"rename '{close[0]}' to '{name}'"
+        )
+    return ConfigError(path, "required key is missing", hint=f"set it in the YAML or add {path}=VALUE to the command line")
 
 
 def _walk(loc: tuple[Any, ...], data: Any) -> tuple[list[Any], Any]:
