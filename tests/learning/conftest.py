@@ -9,16 +9,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import absl.logging
 import pytest
 
 from engine.plugins import load_all
-
-# absl (imported by dm_control) creates a handler on the sys.stderr of the moment; the next logging.dictConfig
-# (Hydra's, in an in-process `esk run`) closes every handler ever made, and absl's close() closes its stream
-# unless it is a std stream. Importing dm_control here, under pytest's capture, would have that close the
-# capture stream of the whole session: point absl at the real stderr, which it never closes.
-absl.logging.get_absl_handler().python_handler.stream = sys.__stderr__
 
 load_all()  # the learned actor arrives through this package's entry point
 

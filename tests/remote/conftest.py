@@ -13,16 +13,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import absl.logging
 import pytest
 
 from tests.helpers import compose
-
-# absl's log handler keeps the sys.stderr of the moment absl is first imported, and closes it when logging is
-# reconfigured (an in-process `esk` run: Hydra's dictConfig) unless it is the sys.stderr of that moment. A
-# dm_control episode run in-process here imports absl under pytest's capture, which a later in-process `esk`
-# would then close under pytest's feet. Point it at the real stderr, which absl never closes.
-absl.logging.get_absl_handler().python_handler.stream = sys.__stderr__
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 #: fast failure settings for tests: short timeouts, one retry, tiny backoff
