@@ -7,9 +7,14 @@ nothing from ``policies/``.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import io
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
 
@@ -90,3 +95,13 @@ class Wrapped:
 
     def propose(self, view: Any) -> Any:
         return self.inner.propose(view)
+
+
+def imports_in(package: str = "engine") -> Iterator[tuple[Path, list[str]]]:
+    """(file, module names it imports) for every import statement anywhere in ``package``'s files."""
+    for path in (ROOT / package).rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                yield path, [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                yield path, [node.module or ""]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import json
 import subprocess
 import sys
@@ -11,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from engine.record.trace import read_trace
-from tests.helpers import esk
+from tests.helpers import esk, imports_in
 
 ROOT = Path(__file__).resolve().parents[2]
 ESK = str(Path(sys.executable).parent / "esk")
@@ -92,16 +91,8 @@ def test_unknown_verb() -> None:
 
 def test_engine_imports_no_heavy_dependency() -> None:
     heavy = ("torch", "dm_control", "mujoco")
-    for path in (ROOT / "engine").rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            assert not any(n.split(".")[0] in heavy for n in names), f"{path} imports {names}"
+    for path, names in imports_in("engine"):
+        assert not any(n.split(".")[0] in heavy for n in names), f"{path} imports {names}"
     probe = "import sys; from engine.app.cli import main\ntry: main(['check'])\nexcept SystemExit: pass\nprint([m for m in ('torch','dm_control','mujoco') if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]", "esk check imported a heavy dependency"

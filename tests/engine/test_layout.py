@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+from tests.helpers import imports_in
+
 ROOT = Path(__file__).resolve().parents[2]
 ENGINE = ROOT / "engine"
 UPPER = ("skills", "phases", "policies", "envs", "learning", "remote", "conf")
@@ -75,18 +77,9 @@ def test_the_cycle_finder_finds_one() -> None:
 
 
 def test_the_engine_names_no_upper_layer() -> None:
-    for path in ENGINE.rglob("*.py"):
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            bad = [n for n in names if n.split(".")[0] in UPPER]
-            assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+    for path, names in imports_in("engine"):
+        bad = [n for n in names if n.split(".")[0] in UPPER]
+        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
 
 def test_the_public_api_lists_what_it_exports_and_each_name_loads() -> None:

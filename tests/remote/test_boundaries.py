@@ -2,26 +2,19 @@
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
+
+from tests.helpers import imports_in
 
 ROOT = Path(__file__).resolve().parents[2]
 NETWORK = ("websockets", "msgpack", "http", "urllib", "socket", "httpx", "requests", "openpi_client")
 
 
 def test_the_engine_imports_no_network_library() -> None:
-    for path in (ROOT / "engine").rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            assert not any(n.split(".")[0] in NETWORK for n in names), f"{path} imports {names}"
+    for path, names in imports_in("engine"):
+        assert not any(n.split(".")[0] in NETWORK for n in names), f"{path} imports {names}"
 
 
 def test_esk_check_with_remote_components_stays_light() -> None:
