@@ -329,6 +329,17 @@ def build_app(cfg: DictConfig) -> None:
     )
 
 
+def run_dir_argv(prog: str, flags: list[str], words: list[str]) -> list[str]:
+    """Hydra's argv for a verb that takes run dirs: positional words become ``runs=[...]``; nothing is
+    written into the working dir (no run dir, no ``.hydra``, no job log)."""
+    runs = [w for w in words if "=" not in w]
+    overrides = [w for w in words if "=" in w]
+    if runs:
+        overrides.append("runs=[" + ",".join(json.dumps(r) for r in runs) + "]")
+    quiet = ["hydra.run.dir=.", "hydra.output_subdir=null", "hydra/job_logging=none", "hydra/hydra_logging=none"]
+    return [prog, *flags, *quiet, *overrides]
+
+
 def main() -> None:
     """``esk dataset build RUN_DIR... key=value...``: positional run dirs become ``runs=[...]``."""
     from engine.app.hydra_errors import EXIT_CONFIG, die
@@ -345,17 +356,5 @@ def main() -> None:
             sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true] [fps=25] [codec=libx264]\n")
             sys.exit(0)
         die(EXIT_CONFIG, "esk: config error: dataset: expected a subcommand; usage: esk dataset build RUN_DIR... out=DIR")
-    runs = [w for w in words[1:] if "=" not in w]
-    overrides = [w for w in words[1:] if "=" in w]
-    if runs:
-        overrides.append("runs=[" + ",".join(json.dumps(r) for r in runs) + "]")
-    sys.argv = [
-        prog,
-        *flags,
-        "hydra.run.dir=.",
-        "hydra.output_subdir=null",
-        "hydra/job_logging=none",
-        "hydra/hydra_logging=none",
-        *overrides,
-    ]
+    sys.argv = run_dir_argv(prog, flags, words[1:])
     build_app()

@@ -174,18 +174,7 @@ def export_app(cfg: DictConfig) -> None:
 
 def main(words: list[str], flags: list[str]) -> None:
     """``esk dataset export RUN_DIR... key=value...`` (called by :func:`learning.build.main`)."""
-    prog = sys.argv[0]
-    runs = [w for w in words if "=" not in w]
-    overrides = [w for w in words if "=" in w]
-    if runs:
-        overrides.append("runs=[" + ",".join(json.dumps(r) for r in runs) + "]")
-    sys.argv = [
-        prog,
-        *flags,
-        "hydra.run.dir=.",
-        "hydra.output_subdir=null",
-        "hydra/job_logging=none",
-        "hydra/hydra_logging=none",
-        *overrides,
-    ]
+    from learning.build import run_dir_argv
+
+    sys.argv = run_dir_argv(sys.argv[0], flags, words)
     export_app()
