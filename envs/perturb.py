@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict
+
+from engine.lazy import np
 
 KINDS = ("drop_held", "push", "diverge")
 

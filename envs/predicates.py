@@ -12,9 +12,8 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from engine.errors import ConfigError, did_you_mean
+from engine.lazy import np
 
 #: Every leaf predicate, its arguments and meaning (the reference page lists these).
 PREDICATE_DOCS = {

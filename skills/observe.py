@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from engine.errors import SkillFailure
+from engine.lazy import np
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
 from engine.types import Observation, Subgoal

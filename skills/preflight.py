@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 from pydantic import Field
 
 from engine.errors import InfraFailure, SkillFailure
+from engine.lazy import np
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
 from engine.types import ActiveSubgoal, Observation, Readiness

@@ -17,6 +17,8 @@ Every refusal is a :class:`~engine.errors.ConfigError` naming the file.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import os
 from typing import Any
 
@@ -38,6 +40,9 @@ USER_HYDRA_GROUPS = ("hydra/launcher", "hydra/sweeper")
 TARGET_PREFIXES = ("hydra_plugins.", "hydra._internal.core_plugins.")
 
 _installed = False
+#: Files already loaded in this process, by source, name and content: a sweep composes its config once per
+#: job (and Hydra's sweeper once more to validate the batch), and parsing the YAML was half of each composition.
+_loaded: dict[tuple[str, str, bytes], Any] = {}
 
 
 def check_text(data: bytes, where: str) -> str:
@@ -226,18 +231,21 @@ def install() -> None:
 
     def load_file(self: Any, config_path: str) -> Any:
         full = os.path.realpath(os.path.join(self.path, self._normalize_file_name(config_path)))
-        if os.path.isfile(full):
-            with open(full, "rb") as f:
-                check_text(f.read(MAX_BYTES + 1), _shown(full))
-        return file_load(self, config_path)
+        if not os.path.isfile(full):
+            return file_load(self, config_path)
+        with open(full, "rb") as f:
+            data = f.read(MAX_BYTES + 1)
+        return _cached(("file:" + self.path, config_path, data), _shown(full), lambda: file_load(self, config_path))
 
     def load_pkg(self: Any, config_path: str) -> Any:
         from importlib import resources
 
-        res = resources.files(self.path).joinpath(self._normalize_file_name(config_path))
-        if res.is_file():
-            check_text(res.read_bytes(), f"{self.path.replace('.', '/')}/{self._normalize_file_name(config_path)}")
-        return pkg_load(self, config_path)
+        name = self._normalize_file_name(config_path)
+        res = resources.files(self.path).joinpath(name)
+        if not res.is_file():
+            return pkg_load(self, config_path)
+        where = f"{self.path.replace('.', '/')}/{name}"
+        return _cached(("pkg:" + self.path, config_path, res.read_bytes()), where, lambda: pkg_load(self, config_path))
 
     def load_single(self: Any, default: Any, repo: Any) -> Any:
         from omegaconf import OmegaConf
@@ -268,6 +276,15 @@ def install() -> None:
     ImportlibResourcesConfigSource.load_config = load_pkg  # type: ignore[method-assign]
     ConfigLoaderImpl._load_single_config = load_single  # type: ignore[method-assign]
     _installed = True
+
+
+def _cached(key: tuple[str, str, bytes], where: str, load: Any) -> Any:
+    """Hydra's load of one file, checked and parsed once per content; each caller gets its own copy to mutate."""
+    res = _loaded.get(key)
+    if res is None:
+        check_text(key[2], where)
+        res = _loaded[key] = load()
+    return dataclasses.replace(res, config=copy.deepcopy(res.config))
 
 
 def _shown(path: str) -> str:

@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping
 from enum import Enum
 from typing import Any
 
-import numpy as np
+from engine.lazy import np
 
 #: Arrays with at most this many elements are shown inline in summaries.
 SUMMARY_INLINE = 8

@@ -11,10 +11,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from engine.compile.compiled import CompiledLoop, CompiledSkill
 from engine.errors import ChunkRejected, ContractViolation
+from engine.lazy import np
 from engine.record.values import summarize
 from engine.runtime.artifacts import Artifact, stamp_of
 from engine.runtime.components import EnvAdapter

@@ -15,9 +15,9 @@ from collections.abc import Callable
 from enum import Enum
 from typing import Any
 
-import numpy as np
 from pydantic import Field, PositiveInt
 
+from engine.lazy import np
 from engine.runtime.components import Actor, EnvAdapter
 from engine.runtime.wrappers import Wrapper
 from engine.spec.loop import Strict

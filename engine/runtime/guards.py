@@ -10,10 +10,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
 from pydantic import ValidationError
 
 from engine.compile.compiled import Check, CompiledLoop, CompiledSkill
+from engine.lazy import np
 from engine.runtime.artifacts import stamp_of
 from engine.runtime.decisions import AdvanceStage, BlockCode, Blocked, Decision, FinishRun, RunSkill
 from engine.runtime.state import EpisodeState

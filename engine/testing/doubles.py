@@ -14,10 +14,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from engine.errors import ConfigError, InfraFailure, SkillFailure, did_you_mean
+from engine.lazy import np
 from engine.registry import ENVS, SKILLS, VERIFIERS
 from engine.runtime.skill_context import SkillContext, SkillResult
 from engine.types import ActionSpec, ActRequest, Observation, Subgoal, Verdict, VerifyRequest

@@ -47,11 +47,6 @@ def test_check_imports_no_simulator_or_torch() -> None:
     assert not {"torch", "mujoco", "dm_control"} & set(eval(out.strip().splitlines()[-1]))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="numpy is still imported at module level by engine.runtime.{components,faults,skill_context}, engine.testing.doubles, "
-    "envs.predicates, policies.planners and skills.{observe,preflight} (not the app layer's modules); remove this mark when they import it lazily",
-)
 def test_check_imports_no_numpy() -> None:
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
