@@ -167,3 +167,29 @@ def test_hydra_rerun_from_a_pickle_is_refused(esk, tmp_path: Path) -> None:
     assert (
         err == "esk: --experimental-rerun is not supported: it unpickles a file; rerun with the run's overrides (.hydra/overrides.yaml)\n"
     )
+
+
+def test_a_file_edited_between_compositions_is_checked_again(esk, config_dir, marker: Path) -> None:
+    """Files are parsed once per content (sweeps compose many times in one process): an edit is seen and checked."""
+    valid = (Path(__file__).parents[2] / "conf" / "task" / "lift_brick.yaml").read_text()
+    root = config_dir("task/mine.yaml", valid)
+    code, _, err = esk("check", "--config-dir", str(root), "task=mine")
+    assert code == 0, err
+    config_dir("task/mine.yaml", "# @package _global_\n" + CALLBACK)
+    code, _, err = esk("check", "--config-dir", str(root), "task=mine")
+    assert code == 2 and "YAML names registered things" in err, err
+    assert not marker.exists()
+
+
+def test_a_cached_file_is_a_fresh_copy_each_time() -> None:
+    """Hydra mutates what a source returns (it pops ``defaults``): each load gets its own copy."""
+    from hydra import compose, initialize_config_module
+
+    from engine.app import config_guard
+
+    config_guard.install()
+    with initialize_config_module("conf", version_base=None):
+        a = compose("config", overrides=["task=lift_brick", "seed=1"])
+        b = compose("config", overrides=["task=lift_brick", "seed=2"])
+    assert a.seed == 1 and b.seed == 2 and a.loop == b.loop and a.task.name == "lift_brick"
+    assert config_guard._loaded, "the second composition read the files from the cache"
