@@ -15,10 +15,12 @@ class LazyModule:
         self.__dict__["_name"] = name
 
     def __getattr__(self, attr: str) -> Any:
+        """Called only for names not read before: each is kept, so the next read is a plain attribute."""
         module: ModuleType | None = self.__dict__.get("_module")
         if module is None:
             module = self.__dict__["_module"] = importlib.import_module(self.__dict__["_name"])
-        return getattr(module, attr)
+        value = self.__dict__[attr] = getattr(module, attr)
+        return value
 
     def __repr__(self) -> str:
         return f"<lazy module {self.__dict__['_name']!r}>"

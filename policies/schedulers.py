@@ -38,20 +38,23 @@ class RuleScheduler:
 
     def __init__(self, compiled: CompiledLoop) -> None:
         self.compiled = compiled
+        self._outputs = {name: skill.post or tuple(skill.writes) for name, skill in compiled.skills.items()}
 
     def reset(self, seed: int) -> None:
         """Stateless: nothing to reset."""
 
     def propose(self, view: Any) -> Decision:
         """The first admissible skill with a missing or stale output, else advance, else finish."""
-        store = view.store
+        store, outputs = view.store, self._outputs
+        advance = None
         for d in view.admissible:
             if isinstance(d, RunSkill):
-                outputs = self.compiled.skills[d.skill].post or tuple(self.compiled.skills[d.skill].writes)
-                if any(not store.is_fresh(k) for k in outputs):
+                if any(not store.is_fresh(k) for k in outputs[d.skill]):
                     return d
-        if any(isinstance(d, AdvanceStage) for d in view.admissible):
-            return AdvanceStage()
+            elif isinstance(d, AdvanceStage):
+                advance = d
+        if advance is not None:
+            return advance
         return FinishRun(reason="stuck: nothing admissible to do")
 
 

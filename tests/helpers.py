@@ -14,6 +14,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from engine.runtime.artifacts import ArtifactStore, stamp_of
+
 ROOT = Path(__file__).resolve().parents[1]
 
 TOY = ["task=toy_pick", "env=toy", "actor.horizon=8"]
@@ -105,3 +107,21 @@ def imports_in(package: str = "engine") -> Iterator[tuple[Path, list[str]]]:
                 yield path, [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 yield path, [node.module or ""]
+
+
+def fresh(store: ArtifactStore, kind: str) -> bool:
+    """Freshness re-derived from provenance (not engine.runtime.artifacts.is_fresh)."""
+    art = store.get(kind)
+    if art is None:
+        return False
+    if kind in store.dag.volatile:
+        stamp = stamp_of(art.value)
+        ok = stamp >= store.world_at if (stamp is not None and store.world_at is not None) else art.world == store.world
+        if not ok:
+            return False
+    return consistent(store, kind)
+
+
+def consistent(store: ArtifactStore, kind: str) -> bool:
+    art = store.get(kind)
+    return art is not None and all((d := store.get(dep)) is not None and d.version == v and consistent(store, dep) for dep, v in art.deps)

@@ -45,7 +45,7 @@ _OPTIONS = _PLAIN | orjson.OPT_PASSTHROUGH_DATACLASS
 #: ``{"type":"…",`` per event class: orjson writes a dataclass's fields, not its ClassVar ``type``.
 _PREFIX = {cls: b'{"type":' + orjson.dumps(cls.type) + b"," for cls in EVENT_TYPES.values()}
 #: Events that start a decision: the events before them are a finished decision and go to disk.
-_BOUNDARY = (DecisionMade, DecisionBlocked, EpisodeStart, EpisodeEnd)
+_BOUNDARY = frozenset((DecisionMade, DecisionBlocked, EpisodeStart, EpisodeEnd))
 
 
 class TraceWriter:
@@ -75,23 +75,25 @@ class TraceWriter:
         """Buffer one event; at a decision boundary, write what the previous decision produced."""
         if self._closed:
             return
-        if isinstance(event, _BOUNDARY) and self._lines:
+        cls = type(event)
+        if cls in _BOUNDARY and self._lines:
             self.flush()
         try:
-            prefix = _PREFIX.get(type(event))
-            if prefix is None or type(event) is ArtifactWritten:  # values: dataclasses tagged with their type, arrays to the sidecar
+            prefix = _PREFIX.get(cls)
+            if prefix is None or cls is ArtifactWritten:  # values: dataclasses tagged with their type, arrays to the sidecar
                 data = event.to_dict()
-                if type(event) is ArtifactWritten and not self.values:
+                if cls is ArtifactWritten and not self.values:
                     data["value"] = None
                 line = orjson.dumps(data, default=self._default, option=_OPTIONS)
             else:  # every other event is plain data: orjson writes the (slots) dataclass itself
                 line = prefix + orjson.dumps(event, default=self._default, option=_PLAIN)[1:]
         except TypeError:  # a key orjson cannot write (a tuple), a lone surrogate: the slow, general path
             line = self._slow_line(event)
-        for secret, mask in self._redact:
-            line = line.replace(secret, mask)
+        if self._redact:
+            for secret, mask in self._redact:
+                line = line.replace(secret, mask)
         self._lines.append(line)
-        if isinstance(event, EpisodeStart | EpisodeEnd):
+        if cls is EpisodeStart or cls is EpisodeEnd:
             self.flush()
 
     def flush(self) -> None:
@@ -110,26 +112,28 @@ class TraceWriter:
             self._lines.clear()
 
     def _default(self, obj: Any) -> Any:
-        """What orjson cannot write itself: events, value dataclasses, arrays, numpy scalars, other mappings."""
-        if isinstance(obj, Event):
-            data = obj.to_dict()
-            if type(obj) is ArtifactWritten and not self.values:
-                data["value"] = None
-            return data
-        if isinstance(obj, np.ndarray):
+        """What orjson cannot write itself: value dataclasses, arrays, numpy scalars, events, other mappings."""
+        cls = type(obj)
+        names = _DATACLASS_FIELDS.get(cls)
+        if names is not None:  # the common case: a value type (tagged, so the trace reads back typed)
+            out: dict[str, Any] = {"__type__": cls.__name__}
+            for name in names:
+                out[name] = getattr(obj, name)
+            return out
+        if cls is np.ndarray or isinstance(obj, np.ndarray):
             if obj.size <= self.inline_max:
                 return {"__array__": obj.tolist(), "dtype": obj.dtype.str, "shape": list(obj.shape)}
             return self._store_array(obj)
         if isinstance(obj, np.generic):
             return obj.item()
-        names = _DATACLASS_FIELDS.get(type(obj))
-        if names is None and dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-            names = _DATACLASS_FIELDS.setdefault(type(obj), tuple(f.name for f in dataclasses.fields(obj)))
-        if names is not None:
-            out: dict[str, Any] = {"__type__": type(obj).__name__}
-            for name in names:
-                out[name] = getattr(obj, name)
-            return out
+        if isinstance(obj, Event):
+            data = obj.to_dict()
+            if cls is ArtifactWritten and not self.values:
+                data["value"] = None
+            return data
+        if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+            _DATACLASS_FIELDS[cls] = tuple(f.name for f in dataclasses.fields(obj))
+            return self._default(obj)
         if isinstance(obj, Mapping):
             return {str(k): v for k, v in obj.items()}
         if isinstance(obj, set | frozenset):

@@ -78,6 +78,7 @@ class ArtifactStore:
         self._consistent_cache: dict[str, bool] = {}
         self._fresh_cache: dict[str, bool] = {}
         self.world = 0
+        self.generation = 0  # bumped by every change: equal generations, same freshness everywhere
         self.world_at: int | None = None  # env step of the last physical change
 
     def write(self, kind: str, value: Any, producer: str, step: int) -> Artifact:
@@ -88,29 +89,41 @@ class ArtifactStore:
         self._versions[kind] += 1
         art = Artifact(kind, self._versions[kind], value, producer, step, deps, self.world)
         self._current[kind] = art
-        self._consistent_cache.clear()
-        self._fresh_cache.clear()
+        self._forget(kind)
         return art
 
     def restore(self, art: Artifact) -> None:
         """Put back an artifact exactly as recorded (used when replaying a trace)."""
         self._current[art.kind] = art
         self._versions[art.kind] = art.version
-        self.world = max(self.world, art.world)
-        self._consistent_cache.clear()
-        self._fresh_cache.clear()
+        if art.world > self.world:
+            self.world = art.world
+            for kind in self.dag.volatile:
+                self._fresh_cache.pop(kind, None)
+        self._forget(art.kind)
 
     def discard(self, kind: str) -> None:
         """Remove the current artifact of ``kind`` (its dependents go stale: their input is gone)."""
         if self._current.pop(kind, None) is not None:
-            self._consistent_cache.clear()
-            self._fresh_cache.clear()
+            self._forget(kind)
 
     def world_changed(self, at: int | None = None) -> None:
         """The world changed (a chunk ran, ending at env step ``at``): volatile artifacts from before are stale."""
         self.world += 1
         self.world_at = at
-        self._fresh_cache.clear()
+        for kind in self.dag.volatile:  # only volatile kinds depend on the world; consistency is by version
+            self._fresh_cache.pop(kind, None)
+        self.generation += 1
+
+    def _forget(self, kind: str) -> None:
+        """Drop the cached freshness of ``kind`` and of what depends on it (nothing else can have changed)."""
+        consistent, fresh = self._consistent_cache, self._fresh_cache
+        consistent.pop(kind, None)
+        fresh.pop(kind, None)
+        for other in self.dag.dependents[kind]:
+            consistent.pop(other, None)
+            fresh.pop(other, None)
+        self.generation += 1
 
     def get(self, kind: str) -> Artifact | None:
         """The current artifact of ``kind`` (fresh or not), or None."""
@@ -164,10 +177,6 @@ class ArtifactStore:
     def fresh_kinds(self) -> frozenset[str]:
         """The kinds that exist and are fresh."""
         return frozenset(k for k in self._current if self.is_fresh(k))
-
-    def stale_after(self, kind: str, fresh_before: frozenset[str]) -> tuple[str, ...]:
-        """Which of ``kind``'s dependents were fresh before its new version and are stale now."""
-        return tuple(k for k in self.dag.dependents[kind] if k in fresh_before and not self.is_fresh(k))
 
     def kinds(self) -> tuple[str, ...]:
         """Kinds that currently have an artifact, in declaration order."""

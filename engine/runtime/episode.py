@@ -79,15 +79,15 @@ class Episode:
         self.emit(ArtifactDiscarded(self.state.step, kind=kind, producer=producer))
         self._announce_stale(kind, before)
 
-    def _fresh_dependents(self, kind: str) -> frozenset[str]:
+    def _fresh_dependents(self, kind: str) -> list[str]:
         store = self.state.store
-        dependents = store.dag.dependents.get(kind, ())
-        return frozenset(k for k in dependents if store.is_fresh(k)) if dependents else frozenset()
+        return [k for k in store.dag.dependents.get(kind, ()) if store.is_fresh(k)]
 
-    def _announce_stale(self, kind: str, before: frozenset[str]) -> None:
-        stale = self.state.store.stale_after(kind, before) if before else ()
-        if stale:
-            self.emit(Invalidated(self.state.step, cause=kind, stale=list(stale)))
+    def _announce_stale(self, kind: str, before: list[str]) -> None:
+        """A new version of ``kind`` (or none at all) leaves every dependent inconsistent with it, so what was
+        fresh before is exactly what went stale (``tests/engine/test_artifacts.py`` checks this)."""
+        if before:
+            self.emit(Invalidated(self.state.step, cause=kind, stale=before))
 
     # ------------------------------------------------------------ evidence
 

@@ -7,6 +7,7 @@ scheduler is offered and what the runtime accepts can never disagree.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from typing import Any
 
@@ -50,8 +51,11 @@ def skill_precondition(skill: CompiledSkill, state: EpisodeState) -> Blocked | N
     return check_all(skill.requires, state)
 
 
-def g_skill(compiled: CompiledLoop, state: EpisodeState, d: RunSkill) -> tuple[dict[str, Any] | None, Blocked | None]:
-    """``G_skill``: stage matches, ``k ∈ K_z``, prerequisites hold, payload valid. Returns (payload, blocked)."""
+def g_skill(
+    compiled: CompiledLoop, state: EpisodeState, d: RunSkill, held: tuple[Decision, ...] = ()
+) -> tuple[dict[str, Any] | None, Blocked | None]:
+    """``G_skill``: stage matches, ``k ∈ K_z``, prerequisites hold, payload valid. Returns (payload, blocked).
+    ``held``: decisions whose guard is known to hold in this very state (the admissible set just computed)."""
     skill = compiled.skills.get(d.skill)
     if skill is None:
         return None, Blocked(BlockCode.unknown_skill, f"no skill named '{d.skill}'")
@@ -59,7 +63,7 @@ def g_skill(compiled: CompiledLoop, state: EpisodeState, d: RunSkill) -> tuple[d
         return None, Blocked(BlockCode.wrong_phase, f"decision is for phase '{d.phase}', the loop is in '{state.phase}'")
     if d.skill not in compiled.phases[state.phase].skills:
         return None, Blocked(BlockCode.not_admissible, f"'{d.skill}' is not a skill of phase '{state.phase}'")
-    blocked = skill_precondition(skill, state)
+    blocked = None if run_skill(d.skill) in held else skill_precondition(skill, state)
     if blocked is not None:
         return None, blocked
     return validate_payload(skill, d.payload)
@@ -98,14 +102,19 @@ def g_finish(compiled: CompiledLoop, state: EpisodeState) -> Blocked | None:
     return check_all(compiled.finish_requires, state)
 
 
-def guard(compiled: CompiledLoop, state: EpisodeState, d: object) -> tuple[dict[str, Any] | None, Blocked | None]:
-    """Dispatch a proposed decision to its guard. Returns (validated payload or {}, blocked)."""
+def guard(
+    compiled: CompiledLoop, state: EpisodeState, d: object, held: tuple[Decision, ...] = ()
+) -> tuple[dict[str, Any] | None, Blocked | None]:
+    """Dispatch a proposed decision to its guard. Returns (validated payload or {}, blocked).
+
+    ``held``: the admissible set computed in this same state (same phase, same store generation), whose
+    preconditions need not be checked twice; the checks that depend on the decision itself still run."""
     if isinstance(d, RunSkill):
-        return g_skill(compiled, state, d)
+        return g_skill(compiled, state, d, held)
     if isinstance(d, AdvanceStage):
-        return {}, g_advance(compiled, state)
+        return {}, None if ADVANCE in held else g_advance(compiled, state)
     if isinstance(d, FinishRun):
-        return {}, g_finish(compiled, state)
+        return {}, None if FINISH in held else g_finish(compiled, state)
     return None, Blocked(BlockCode.invalid_decision, f"not a decision: {d!r}")
 
 
@@ -114,12 +123,17 @@ def admissible(compiled: CompiledLoop, state: EpisodeState) -> tuple[Decision, .
     out: list[Decision] = []
     for name in compiled.phases[state.phase].skills:
         if skill_precondition(compiled.skills[name], state) is None:
-            out.append(RunSkill(name))
+            out.append(run_skill(name))
     if g_advance(compiled, state) is None:
-        out.append(AdvanceStage())
+        out.append(ADVANCE)
     if g_finish(compiled, state) is None:
-        out.append(FinishRun())
+        out.append(FINISH)
     return tuple(out)
+
+
+#: The payload-free decisions of an admissible set, made once (they are immutable).
+run_skill = functools.cache(RunSkill)
+ADVANCE, FINISH = AdvanceStage(), FinishRun()
 
 
 def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: EpisodeState, chunk_kind: str, env_steps: int) -> Blocked | None:

@@ -225,6 +225,7 @@ class AgentLoop:
     def _decide(self, ep: Episode) -> None:
         state = ep.state
         options = admissible(self.compiled, state)
+        phase, generation = state.phase, state.store.generation
         labels = [o.label() for o in options]
         state.admissible = tuple(labels)
         t0 = time.perf_counter()
@@ -243,7 +244,8 @@ class AgentLoop:
         dt = time.perf_counter() - t0
         d_json = d.to_dict() if isinstance(d, RunSkill | AdvanceStage | FinishRun) else {"kind": "invalid", "repr": repr(d)[:200]}
         self._emit(DecisionMade(state.step, phase=state.phase, decision=d_json, admissible=labels, seconds=dt))
-        payload, blocked = guard(self.compiled, state, d)
+        unchanged = state.phase == phase and state.store.generation == generation  # the scheduler changed nothing
+        payload, blocked = guard(self.compiled, state, d, options if unchanged else ())
         if blocked is not None:
             ep.block(d_json, blocked)
         elif isinstance(d, RunSkill):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from engine.runtime.artifacts import ArtifactDag, ArtifactStore
 from engine.types import Observation
+from tests.helpers import fresh
 
 
 def store() -> ArtifactStore:
@@ -41,7 +42,7 @@ def test_new_observation_invalidates_dependents_transitively_and_only_them() -> 
     assert s.fresh_kinds() == {"observation", "grounding", "world_state", "plan", "subgoal"}
     before = s.fresh_kinds()
     s.write("observation", Observation(0, {}), "capture", 5)
-    assert s.stale_after("observation", before) == ("grounding", "world_state")
+    assert {k for k in before if not s.is_fresh(k)} == {"grounding", "world_state"}
     assert s.is_fresh("plan") and s.is_fresh("subgoal")  # nothing they depend on changed
 
 
@@ -75,3 +76,32 @@ def test_discard_makes_dependents_stale() -> None:
     s.write("subgoal", "x", "select", 0)
     s.discard("plan")
     assert not s.has("plan") and s.has("subgoal") and not s.is_fresh("subgoal")
+
+
+def test_cached_freshness_equals_freshness_derived_from_scratch() -> None:
+    """Freshness is cached and only what a change can affect is forgotten: after every random write, discard,
+    restore and world change, each kind's cached answer equals the one derived from provenance alone."""
+    import random
+
+    dag = ArtifactDag(
+        {"obs": [], "grounding": ["obs"], "world": ["obs", "grounding"], "plan": [], "subgoal": ["plan"], "chunk": ["subgoal", "obs"]},
+        volatile=["obs"],
+    )
+    rng = random.Random(0)
+    store = ArtifactStore(dag)
+    for step in range(3000):
+        op = rng.random()
+        kind = rng.choice(dag.kinds)
+        fresh_dependents = [k for k in dag.dependents[kind] if store.is_fresh(k)]
+        if op < 0.55:
+            store.write(kind, {"step": step} if kind == "obs" and rng.random() < 0.5 else kind, "p", step)
+        elif op < 0.7:
+            store.discard(kind)
+        elif op < 0.85:
+            store.world_changed(step if rng.random() < 0.5 else None)
+        elif store.get(kind) is not None:
+            store.restore(store.get(kind))
+        if op < 0.7:  # a write or a discard leaves every dependent stale (the runtime announces exactly these)
+            assert not any(fresh(store, k) for k in fresh_dependents), (step, kind)
+        for k in dag.kinds:
+            assert store.is_fresh(k) == fresh(store, k), (step, k)

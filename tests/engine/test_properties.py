@@ -15,32 +15,14 @@ from hypothesis import strategies as st
 
 from engine.compile.compiled import CompiledLoop
 from engine.record.trace import TraceWriter, read_trace
-from engine.runtime.artifacts import ArtifactStore, stamp_of
+from engine.runtime.artifacts import stamp_of
 from engine.runtime.events import DecisionMade, SkillRan
 from engine.runtime.faults import FaultKind, FaultSpec, with_faults
 from engine.runtime.loop import AgentLoop
 from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
-from tests.helpers import TOY, Recorder, planner, scheduler, validated
+from tests.helpers import TOY, Recorder, consistent, fresh, planner, scheduler, validated
 
 V = validated(TOY + ["loop.budgets.steps=160"])
-
-
-def fresh(store: ArtifactStore, kind: str) -> bool:
-    """Freshness re-derived from provenance (not engine.runtime.artifacts.is_fresh)."""
-    art = store.get(kind)
-    if art is None:
-        return False
-    if kind in store.dag.volatile:
-        stamp = stamp_of(art.value)
-        ok = stamp >= store.world_at if (stamp is not None and store.world_at is not None) else art.world == store.world
-        if not ok:
-            return False
-    return consistent(store, kind)
-
-
-def consistent(store: ArtifactStore, kind: str) -> bool:
-    art = store.get(kind)
-    return art is not None and all((d := store.get(dep)) is not None and d.version == v and consistent(store, dep) for dep, v in art.deps)
 
 
 class Auditor:
