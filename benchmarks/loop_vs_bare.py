@@ -8,8 +8,12 @@ to the same seed and step those actions with nothing else. Resets are excluded f
 medians over episodes measured in this one run:
 
 - ``loop/bare``: everything the loop does (engine, observation capture, trace, expert, oracle) over stepping;
-- ``runtime/bare``: (bare + the runtime alone) over bare — the runtime being guards, invalidation, context,
-  trace, machine and the skills' own bookkeeping (loop time minus the env's, the actor's and the verifier's).
+- ``runtime/bare``: (bare + the runtime alone) over bare — the runtime being the scheduler, guards, store and
+  invalidation, events, context, trace and the phase table, including the runtime calls skills make (store
+  writes, ``R_act``, chunk execution);
+- ``+skills/bare``: the same plus the skills' own Python (building requests, reading the observation, the
+  readiness checks — the registered callables' bodies, timed apart by :class:`SkillClock`): everything the loop
+  does but the env, the actor, the verifier and the planner.
 
 Per seed, ``--repeats`` loop/bare pairs alternate which of the two runs first; each loop episode writes its
 own trace file (task, seed and repeat in the name).
@@ -35,6 +39,48 @@ from engine.app.config import compose, validate_config
 from engine.app.runner import build_loop
 from engine.plugins import load_all
 from engine.record.trace import TraceWriter
+from engine.runtime.episode import Episode
+
+COMPONENTS = ("env", "actor", "verifier", "planner", "scheduler")
+
+
+class SkillClock:
+    """Times the skills' own Python: time inside each skill body, less the components it calls (timed by the
+    loop's timers) and less the runtime calls it makes (``Episode.write`` and ``Episode.act``)."""
+
+    def __init__(self, loop: Any) -> None:
+        self.loop, self.own, self._runtime, self._depth = loop, 0.0, 0.0, 0
+        for skill in loop.compiled.skills.values():
+            object.__setattr__(skill, "fn", self._skill(skill.fn))
+        for name in ("write", "act"):
+            setattr(Episode, name, self._runtime_call(getattr(Episode, name)))
+
+    def _components(self) -> float:
+        timers = self.loop.timers
+        return sum(timers.get(k, 0.0) for k in COMPONENTS)
+
+    def _skill(self, fn: Any) -> Any:
+        def timed(ctx: Any, **kw: Any) -> Any:
+            c0, r0, t0 = self._components(), self._runtime, time.perf_counter()
+            try:
+                return fn(ctx, **kw)
+            finally:
+                self.own += time.perf_counter() - t0 - (self._components() - c0) - (self._runtime - r0)
+
+        return timed
+
+    def _runtime_call(self, method: Any) -> Any:
+        def timed(episode: Any, *args: Any, **kw: Any) -> Any:
+            self._depth += 1
+            c0, t0 = self._components(), time.perf_counter()
+            try:
+                return method(episode, *args, **kw)
+            finally:
+                self._depth -= 1
+                if self._depth == 0:
+                    self._runtime += time.perf_counter() - t0 - (self._components() - c0)
+
+        return timed
 
 
 class Recording:
@@ -52,9 +98,10 @@ class Recording:
         self.step_s += time.perf_counter() - t0
 
 
-def one(loop: Any, env: Any, seed: int, trace_path: Path | None, trace: str, actions: list[Any]) -> dict[str, float]:
+def one(loop: Any, clock: SkillClock, env: Any, seed: int, trace_path: Path | None, trace: str, actions: list[Any]) -> dict[str, float]:
     """One loop episode (traced into ``trace_path``) timed against bare stepping of ``actions``, in that order."""
     rec = Recording(env)
+    clock.own = 0.0
     writer = TraceWriter(trace_path, values=trace == "full") if trace_path is not None else None
     result = loop.run_episode(seed, observers=[writer] if writer else [])
     if writer:
@@ -63,9 +110,15 @@ def one(loop: Any, env: Any, seed: int, trace_path: Path | None, trace: str, act
     reset_s = _time_reset(env, seed)
     loop_s = result.wall_s - reset_s
     t = result.timers
-    engine_s = loop_s - (t.get("env", 0.0) - reset_s) - t.get("actor", 0.0) - t.get("verifier", 0.0)
+    python_s = loop_s - (t.get("env", 0.0) - reset_s) - t.get("actor", 0.0) - t.get("verifier", 0.0) - t.get("planner", 0.0)
     actions[:] = rec.actions
-    return {"loop": loop_s, "engine": engine_s, "steps": len(rec.actions), "success": float(result.success)}
+    return {
+        "loop": loop_s,
+        "python": python_s,
+        "runtime": python_s - clock.own,
+        "steps": len(rec.actions),
+        "success": float(result.success),
+    }
 
 
 def bare(env: Any, seed: int, actions: list[Any]) -> float:
@@ -100,11 +153,14 @@ def main() -> None:
     print(
         f"== loop vs bare stepping ({'vision' if args.vision else 'features'}, trace {args.trace}; medians over {args.seeds} seeds x {args.repeats} interleaved pairs; resets excluded) =="
     )
-    print(f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'runtime/bare':>13s} {'success':>8s}")
+    print(
+        f"{'task':18s} {'steps':>6s} {'bare ms':>9s} {'loop ms':>9s} {'loop/bare':>10s} {'runtime/bare':>13s} {'+skills/bare':>13s} {'success':>8s}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks:
             overrides = [f"task={task}"] + (["env.vision=true"] if args.vision else [])
             loop, c = build_loop(validate_config(compose(overrides)))
+            clock = SkillClock(loop)
             loop.run_episode(10_000)  # warm-up: first-call costs are not the loop's
             rows = []
             for seed in range(args.seeds):
@@ -113,17 +169,18 @@ def main() -> None:
                     path = Path(tmp) / task / f"s{seed}_r{r}.jsonl" if args.trace != "off" else None  # one name per task, seed, repeat
                     if r % 2 and actions:
                         b = bare(c.env, seed, actions)
-                        row = one(loop, c.env, seed, path, args.trace, actions)
+                        row = one(loop, clock, c.env, seed, path, args.trace, actions)
                     else:
-                        row = one(loop, c.env, seed, path, args.trace, actions)
+                        row = one(loop, clock, c.env, seed, path, args.trace, actions)
                         b = bare(c.env, seed, actions)
                     rows.append({**row, "bare": b})
             med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
             ratio = statistics.median(r["loop"] / r["bare"] for r in rows)
-            runtime = statistics.median((r["bare"] + r["engine"]) / r["bare"] for r in rows)
+            runtime = statistics.median((r["bare"] + r["runtime"]) / r["bare"] for r in rows)
+            python = statistics.median((r["bare"] + r["python"]) / r["bare"] for r in rows)
             wins = sum(r["success"] for r in rows) / args.repeats
             print(
-                f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:9.3f}x {runtime:12.3f}x {wins:4.0f}/{args.seeds}"
+                f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:9.3f}x {runtime:12.3f}x {python:12.3f}x {wins:4.0f}/{args.seeds}"
             )
             c.env.close()
 
