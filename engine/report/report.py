@@ -22,6 +22,8 @@ from engine.errors import EskError
 #: Ablations in the paper's order; any others follow alphabetically.
 ABLATION_ORDER = ("full", "no_verify", "no_subtask", "one_chunk")
 TIME_PARTS = ("env", "actor", "verifier", "scheduler", "planner", "engine")
+#: Summary fields naming the agent: where runs differ in one, the report keeps them in separate columns.
+COMPONENTS = ("actor", "verifier", "scheduler", "planner", "loop", "env")
 
 
 @dataclass
@@ -110,21 +112,28 @@ def find_summaries(root: str | Path) -> list[Path]:
 
 
 def collect(root: str | Path) -> dict[tuple[str, str], Cell]:
-    """Cells keyed by (task, ablation)."""
-    cells: dict[tuple[str, str], Cell] = {}
+    """Cells keyed by (task, column): the column is the ablation, followed by the components that differ between
+    the runs found (``full · actor=learned`` beside ``full · actor=expert``), so runs of different agents
+    gathered under one dir are compared side by side and never pooled."""
+    summaries = []
     for path in find_summaries(root):
         try:
-            summary = json.loads(path.read_text(encoding="utf-8"))
+            summaries.append((path, json.loads(path.read_text(encoding="utf-8"))))
         except (OSError, json.JSONDecodeError) as e:
             raise EskError(f"{path}: unreadable summary ({e})") from e
-        key = (summary.get("task", "?"), summary.get("ablation", "full"))
+    varying = [k for k in COMPONENTS if len({str(s.get(k, "")) for _, s in summaries}) > 1]
+    cells: dict[tuple[str, str], Cell] = {}
+    for path, summary in summaries:
+        column = " · ".join([summary.get("ablation", "full"), *(f"{k}={summary.get(k, '')}" for k in varying)])
+        key = (summary.get("task", "?"), column)
         cells.setdefault(key, Cell(*key)).add(path.parent, summary)
     return cells
 
 
 def _ordered(names: set[str]) -> list[str]:
-    known = [a for a in ABLATION_ORDER if a in names]
-    return known + sorted(names - set(known))
+    """Columns in the paper's ablation order (others after), then by the components that tell them apart."""
+    rank = {a: i for i, a in enumerate(ABLATION_ORDER)}
+    return sorted(names, key=lambda n: (rank.get(n.split(" · ")[0], len(rank)), n))
 
 
 def build_report(root: str | Path) -> dict[str, Any]:

@@ -106,3 +106,17 @@ def test_interrupted_sweep_resumes_without_losing_or_double_counting(tmp_path: P
         assert s["complete"] and [e["seed"] for e in s["episodes"]] == [0, 1, 2]
     rep = build_report(tmp_path)
     assert all(rep["cells"][t]["full"]["episodes"] == 3 for t in ("toy_pick", "toy_sort"))
+
+
+def test_runs_of_different_agents_are_columns_side_by_side_never_pooled(tmp_path: Path) -> None:
+    """`esk report` over a dir holding the expert's and a learned actor's sweeps: one column each."""
+    root = tmp_path / "both"
+    for name, actor, wins in (("expert", "expert", [True, True]), ("learned", "learned", [True, False])):
+        d = root / name / "lift"
+        d.mkdir(parents=True)
+        summary = {"task": "lift", "ablation": "full", "actor": actor, "verifier": "oracle", "config_hash": name}
+        (d / "summary.json").write_text(json.dumps({**summary, "episodes": [row(i, w) for i, w in enumerate(wins)]}))
+    rep = build_report(root)
+    assert rep["ablations"] == ["full · actor=expert", "full · actor=learned"]
+    assert [rep["cells"]["lift"][a]["success_rate"] for a in rep["ablations"]] == [1.0, 0.5]
+    assert "| lift | 100 (n=2) | 50 (n=2) |" in to_markdown(rep)
