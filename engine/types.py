@@ -135,7 +135,8 @@ class Observation:
 
     def summary(self) -> dict[str, Any]:
         """Step, feature count and image names (never the arrays)."""
-        return {"step": self.step, "features": len(self.features), "images": sorted(self.images)}
+        images = self.images
+        return {"step": self.step, "features": len(self.data) - len(images), "images": sorted(images)}
 
 
 @dataclass(frozen=True)

@@ -34,9 +34,11 @@ def robot_state_ok(obs: Observation) -> bool:
 def diverged(obs: Observation, max_joint_speed: float) -> dict[str, float]:
     """Joints moving faster than a physical robot can — the simulation diverged (key -> speed; empty if none)."""
     out = {}
-    for key, value in obs.features.items():
+    for key, value in obs.data.items():
+        if not key.endswith("joints_vel"):
+            continue
         a = np.abs(np.asarray(value, dtype=float))
-        if key.endswith("joints_vel") and a.size and np.isfinite(a).all() and a.max() > max_joint_speed:
+        if a.size and np.isfinite(a).all() and a.max() > max_joint_speed:
             out[key] = float(a.max())
     return out
 
