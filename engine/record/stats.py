@@ -38,24 +38,32 @@ class EpisodeStats:
 
     def on_event(self, ev: Event) -> None:
         """Fold one event."""
-        t = type(ev)
-        if t is DecisionMade:
-            self.decisions += 1
-        elif t is DecisionBlocked:
-            self.blocked[ev.code] += 1  # type: ignore[attr-defined]
-        elif t is ChunkExecuted:
-            self.chunks += 1
-            self.chunk_steps += ev.executed  # type: ignore[attr-defined]
-        elif t is FailureRecorded:
-            (self.infra if ev.infra else self.failures)[ev.code] += 1  # type: ignore[attr-defined]
-        elif t is PhaseChanged:
-            self._transition(ev)  # type: ignore[arg-type]
-        elif t is SkillRan:
-            self.skills[f"{ev.skill}:{ev.status}"] += 1  # type: ignore[attr-defined]
-        elif t is FaultInjected:
-            self.faults[ev.kind] += 1  # type: ignore[attr-defined]
-        elif t is ArtifactWritten and ev.kind == "verification":  # type: ignore[attr-defined]
-            route = ev.summary.get("route") if isinstance(ev.summary, dict) else None  # type: ignore[attr-defined]
+        fold = _FOLD.get(type(ev))
+        if fold is not None:
+            fold(self, ev)
+
+    def _decision(self, ev: DecisionMade) -> None:
+        self.decisions += 1
+
+    def _blocked(self, ev: DecisionBlocked) -> None:
+        self.blocked[ev.code] += 1
+
+    def _chunk(self, ev: ChunkExecuted) -> None:
+        self.chunks += 1
+        self.chunk_steps += ev.executed
+
+    def _failure(self, ev: FailureRecorded) -> None:
+        (self.infra if ev.infra else self.failures)[ev.code] += 1
+
+    def _skill(self, ev: SkillRan) -> None:
+        self.skills[f"{ev.skill}:{ev.status}"] += 1
+
+    def _fault(self, ev: FaultInjected) -> None:
+        self.faults[ev.kind] += 1
+
+    def _artifact(self, ev: ArtifactWritten) -> None:
+        if ev.kind == "verification":
+            route = ev.summary.get("route") if isinstance(ev.summary, dict) else None
             if route:
                 self.verdicts[route] += 1
 
@@ -82,3 +90,15 @@ class EpisodeStats:
             "verdicts": dict(self.verdicts),
             "faults": dict(self.faults),
         }
+
+
+_FOLD: dict[type, Any] = {
+    DecisionMade: EpisodeStats._decision,
+    DecisionBlocked: EpisodeStats._blocked,
+    ChunkExecuted: EpisodeStats._chunk,
+    FailureRecorded: EpisodeStats._failure,
+    PhaseChanged: EpisodeStats._transition,
+    SkillRan: EpisodeStats._skill,
+    FaultInjected: EpisodeStats._fault,
+    ArtifactWritten: EpisodeStats._artifact,
+}

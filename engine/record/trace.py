@@ -100,15 +100,13 @@ class TraceWriter:
         """Write the buffered arrays, then the lines that reference them, and flush both."""
         if self._pending:  # the arrays reach the disk before the lines that reference them
             if self._arrays is None:
-                self._arrays = self.arrays_path.open("wb")
-            self._arrays.write(b"".join(self._pending))
-            self._arrays.flush()
+                self._arrays = open(self.arrays_path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+            _write_all(self._arrays, b"".join(self._pending))
             self._pending.clear()
         if self._lines:
             if self._file is None:
-                self._file = self.path.open("wb")
-            self._file.write(b"".join(self._lines))
-            self._file.flush()
+                self._file = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+            _write_all(self._file, b"".join(self._lines))
             self._lines.clear()
 
     def _default(self, obj: Any) -> Any:
@@ -169,6 +167,16 @@ class TraceWriter:
 
 _DATACLASS_FIELDS: dict[type, tuple[str, ...]] = {}
 _ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False, default=lambda o: _fallback(o))
+
+
+def _write_all(f: IO[bytes], data: bytes) -> None:
+    """One unbuffered write per decision (one system call, nothing left in a user-space buffer)."""
+    view = memoryview(data)
+    while view:
+        written = f.write(view)
+        if not written:
+            raise OSError(f"could not write the trace ({f.name})")
+        view = view[written:]
 
 
 def arrays_path(trace_path: Path) -> Path:

@@ -14,7 +14,7 @@ import logging
 import time
 import traceback
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -137,7 +137,7 @@ class AgentLoop:
         self.context = ContextBuilder(compiled)
         self.base_observers = list(observers)
         self.env_view = EnvView(env)
-        self._observers: list[Any] = []
+        self._sinks: list[Callable[[Event], None]] = []  # the observers' on_event, bound once per episode
         self._request_ids = itertools.count(1)  # unique across this loop's episodes
         self._episode: Episode | None = None
         self._dispatch = compiled.dispatch
@@ -152,7 +152,7 @@ class AgentLoop:
     def run_episode(self, seed: int, *, episode: int = 0, observers: Iterable[Any] = ()) -> EpisodeResult:
         """Run one episode from ``seed`` to finish, abort, time-out or step budget."""
         stats = EpisodeStats(self.compiled.roles.recovery_phase)
-        self._observers = [self.context, stats, *self.base_observers, *observers]
+        self._sinks = [o.on_event for o in (self.context, stats, *self.base_observers, *observers)]
         self.timers.clear()
         t_start = time.perf_counter()
         ep = self._episode = Episode(self.compiled, self.env, self.action_spec, self._emit, self._request_ids.__next__)
@@ -380,5 +380,5 @@ class AgentLoop:
         self._emit(ModelCalled(self._episode.state.step if self._episode is not None else 0, component=component, **record))
 
     def _emit(self, event: Event) -> None:
-        for obs in self._observers:
-            obs.on_event(event)
+        for on_event in self._sinks:
+            on_event(event)
