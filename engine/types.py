@@ -31,15 +31,18 @@ class Subgoal:
     text: str
     verb: str
     args: tuple[str, ...] = ()
+    budget: int | None = None  # chunks the planner allows this subgoal (None: the loop's chunk budget)
 
     @classmethod
-    def parse(cls, text: str) -> Subgoal:
+    def parse(cls, text: str, budget: int | None = None) -> Subgoal:
         """Parse ``VERB OBJECT [PREP TARGET]`` text; filler words (to, on, into, …) are dropped."""
         words = str(text).split()
         if not words:
             raise ValueError("a subgoal needs at least a verb")
+        if budget is not None and budget < 1:
+            raise ValueError(f"a subgoal's chunk budget must be at least 1, got {budget}")
         args = tuple(w for w in words[1:] if w.lower() not in _FILLER)
-        return cls(text=" ".join(words), verb=words[0].lower(), args=args)
+        return cls(text=" ".join(words), verb=words[0].lower(), args=args, budget=budget)
 
     @property
     def object(self) -> str | None:
@@ -96,8 +99,11 @@ class Plan:
         return sum(s == "done" for s in self.status), len(self.status)
 
     def summary(self) -> dict[str, Any]:
-        """Texts and statuses (the compact context shows the full plan)."""
-        return {"subgoals": [s.text for s in self.subgoals], "status": list(self.status)}
+        """Texts and statuses (the compact context shows the full plan), and chunk budgets when the planner set any."""
+        out: dict[str, Any] = {"subgoals": [s.text for s in self.subgoals], "status": list(self.status)}
+        if any(s.budget is not None for s in self.subgoals):
+            out["budgets"] = [s.budget for s in self.subgoals]
+        return out
 
 
 @dataclass(frozen=True)
@@ -107,9 +113,17 @@ class ActiveSubgoal:
     index: int
     subgoal: Subgoal
 
+    @property
+    def budget(self) -> int | None:
+        """The chunk budget the planner set for this subgoal (None: the loop's own)."""
+        return self.subgoal.budget
+
     def summary(self) -> dict[str, Any]:
-        """Index and text."""
-        return {"index": self.index, "text": self.subgoal.text}
+        """Index and text (and the planner's chunk budget, when it set one)."""
+        out: dict[str, Any] = {"index": self.index, "text": self.subgoal.text}
+        if self.subgoal.budget is not None:
+            out["budget"] = self.subgoal.budget
+        return out
 
 
 # ---------------------------------------------------------------- sensing and acting

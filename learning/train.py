@@ -283,7 +283,7 @@ def train_app(cfg: DictConfig) -> float:
     c = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(c, dict)
     learner = c.get("learner") or {}
-    if learner.get("name") in ("verifier", "scheduler"):  # the agentic layer's learners (learning/agentic/train.py)
+    if learner.get("name") in ("verifier", "scheduler", "planner"):  # the agentic layer's learners (learning/agentic/train.py)
         from learning.agentic.train import train_agentic
 
         out = Path(c.get("out") or HydraConfig.get().runtime.output_dir)

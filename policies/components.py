@@ -11,7 +11,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from engine.registry import ACTORS, PLANNERS, VERIFIERS
-from policies.planners import TemplatePlanner
+from policies.planners import TemplateParams, TemplatePlanner, make_template_planner
 from policies.schedule import ScheduleVerifier
 
 
@@ -41,10 +41,10 @@ class ScheduleParams(_Params):
     horizon: PositiveInt = Field(16, description="the actor's chunk length, for fill")
 
 
-@PLANNERS.register("template", params=_Params)
-def make_template_planner(params: _Params, env: Any) -> TemplatePlanner:
-    """The task's plan template as the plan."""
-    return TemplatePlanner()
+@PLANNERS.register("template", params=TemplateParams)
+def make_template(params: TemplateParams, env: Any) -> TemplatePlanner:
+    """The task's plan template as the plan (chunk budgets per subgoal from ``planner.budgets``)."""
+    return make_template_planner(params, env)
 
 
 @ACTORS.register("expert", params=ExpertParams)

@@ -162,6 +162,8 @@ class ContextBuilder:
             elif name == self._chunk_budget:
                 version, n = self.chunks_on
                 used = n if version == self._subgoal_version() else 0
+                active = self.store.value(self._subgoal_kind) if self._subgoal_kind else None
+                limit = int(active.get("budget") or limit) if isinstance(active, dict) else limit  # the planner's
             else:
                 used = self.route_uses[name]
             out[name] = {"used": used, "limit": limit}

@@ -131,7 +131,7 @@ class SkillContext(_Client):
 
     def budget(self, name: str) -> tuple[int, int]:
         """(used, limit) of a declared budget."""
-        return self._state.budget_used(name), self._state.compiled.budgets[name]
+        return self._state.budget_used(name), self._state.budget_limit(name)
 
     def _readable(self, kind: str) -> None:
         if kind not in self._readable_kinds:

@@ -61,9 +61,18 @@ class EpisodeState:
         """How much of ``budget`` is spent."""
         return self.chunks_on_subgoal if self.counts_chunks(budget) else self.route_uses[budget]
 
+    def budget_limit(self, budget: str) -> int:
+        """The limit of ``budget``: for the chunk budget, the active subgoal's own (``budget`` of the ``subgoal``
+        role's value, set by the planner) when it has one, else the declared one."""
+        if self.counts_chunks(budget) and self._subgoal_kind:
+            own = getattr(self.store.value(self._subgoal_kind), "budget", None)
+            if own is not None:
+                return int(own)
+        return self.compiled.budgets[budget]
+
     def budget_left(self, budget: str) -> bool:
         """Whether ``budget`` allows one more use."""
-        return self.budget_used(budget) < self.compiled.budgets[budget]
+        return self.budget_used(budget) < self.budget_limit(budget)
 
     @property
     def last_failure(self) -> Failure | None:

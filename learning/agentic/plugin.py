@@ -1,4 +1,5 @@
-"""Registrations of the agentic layer (``embodiedskills.plugins`` entry point): ``verifier=learned``, ``scheduler=learned``.
+"""Registrations of the agentic layer (``embodiedskills.plugins`` entry point): ``verifier=learned``, ``scheduler=learned``,
+``planner=learned``.
 
 The factories import torch only when called, so ``esk check verifier=learned`` stays light.
 """
@@ -9,7 +10,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
-from engine import SCHEDULERS, VERIFIERS
+from engine import PLANNERS, SCHEDULERS, VERIFIERS
 
 
 class LearnedVerifierParams(BaseModel):
@@ -53,3 +54,20 @@ def make_learned_scheduler(params: LearnedSchedulerParams, compiled: Any, seed: 
         seed=seed,
         threads=params.threads,
     )
+
+
+class LearnedPlannerParams(BaseModel):
+    """``planner=learned planner.checkpoint=PATH``."""
+
+    model_config = ConfigDict(extra="forbid")
+    checkpoint: str = Field(..., description="a checkpoint dir written by `esk train learner=planner`")
+    budgets: bool = Field(True, description="give each subgoal the chunk budget the model predicts (false: the loop's own)")
+    threads: PositiveInt = Field(1, description="torch CPU threads for inference")
+
+
+@PLANNERS.register("learned", params=LearnedPlannerParams)
+def make_learned_planner(params: LearnedPlannerParams, env: Any) -> Any:
+    """The learned planner: instruction + first observation → subgoals with chunk budgets (no template, no privileged state)."""
+    from learning.agentic.planner import LearnedPlanner
+
+    return LearnedPlanner.load(params.checkpoint, threads=params.threads, budgets=params.budgets)

@@ -141,6 +141,22 @@ class Fit:
         return time.perf_counter() - t0
 
 
+def run_metrics(
+    learner: str, steps: int, train_s: float, t_start: float, samples: tuple[int, int], episodes: tuple[int, int]
+) -> dict[str, Any]:
+    """The head of a learner's metrics: steps, times, and the train / held-out sizes (samples and episodes)."""
+    return {
+        "learner": learner,
+        "steps": steps,
+        "train_s": round(train_s, 1),
+        "wall_s": round(time.perf_counter() - t_start, 1),
+        "train_samples": samples[0],
+        "eval_samples": samples[1],
+        "train_episodes": episodes[0],
+        "eval_episodes": episodes[1],
+    }
+
+
 def _write_metrics(out: Path, metrics: dict[str, Any]) -> None:
     tmp = out / "metrics.json.tmp"
     tmp.write_text(json.dumps(metrics, indent=2, default=str) + "\n", encoding="utf-8")
@@ -236,14 +252,7 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
     with torch.no_grad():
         pred = net(xt, it).argmax(1).numpy()
     metrics = {
-        "learner": "verifier",
-        "steps": fit.step,
-        "train_s": round(train_s, 1),
-        "wall_s": round(time.perf_counter() - t_start, 1),
-        "train_samples": len(tr),
-        "eval_samples": len(ev),
-        "train_episodes": len(train_eps),
-        "eval_episodes": len(eval_eps),
+        **run_metrics("verifier", fit.step, train_s, t_start, (len(tr), len(ev)), (len(train_eps), len(eval_eps))),
         "classes": classes,
         "train_accuracy": float((pred[tr] == y[tr]).mean()) if len(tr) else None,
         "eval_accuracy": float((pred[ev] == y[ev]).mean()) if len(ev) else None,
@@ -410,11 +419,17 @@ def train_scheduler(learner: dict[str, Any], data: Any, out: Path, seed: int = 0
     return metrics
 
 
-LEARNERS = {"verifier": train_verifier, "scheduler": train_scheduler}
+def _train_planner(learner: dict[str, Any], data: Any, out: Path, seed: int = 0, log: Any = print) -> dict[str, Any]:
+    from learning.agentic.planner import train_planner
+
+    return train_planner(learner, data, out, seed=seed, log=log)
+
+
+LEARNERS = {"verifier": train_verifier, "scheduler": train_scheduler, "planner": _train_planner}
 
 
 def train_agentic(c: dict[str, Any], out: Path) -> float:
-    """``esk train learner=verifier|scheduler [algo=grpo init=CHECKPOINT]`` (called by :func:`learning.train.train_app`)."""
+    """``esk train learner=verifier|scheduler|planner [algo=grpo init=CHECKPOINT]`` (called by :func:`learning.train.train_app`)."""
     learner = c.get("learner") or {}
     name = learner.get("name")
     algo = c.get("algo") or "sft"
@@ -438,4 +453,5 @@ def train_agentic(c: dict[str, Any], out: Path) -> float:
             "data", "no run dirs given", hint=f"esk train learner={name} data=RUN_DIR[,RUN_DIR...] (dirs written by esk run / esk collect)"
         )
     metrics = LEARNERS[name](learner, c["data"], out, seed=seed, log=log)
-    return float(metrics.get("eval_accuracy") or (metrics.get("eval") or {}).get("agreement_masked") or 0.0)
+    ev = metrics.get("eval") or {}
+    return float(metrics.get("eval_accuracy") or ev.get("agreement_masked") or ev.get("plan_exact") or 0.0)
