@@ -11,6 +11,12 @@ the scheduler's own decisions only (``own`` masks the rest; every episode weighs
 initial SFT model. Only the scheduler's weights change: actor and verifier are whatever the rollout config names,
 and are frozen. Closed-loop success and the invalid-decision rate on evaluation seeds (100000+) are logged every
 ``eval_every`` iterations (``curve.json``, TensorBoard); checkpoints as for SFT.
+
+Resumable: after every iteration the checkpoint dir gets the weights and ``train_state.pt`` (weights, optimizer,
+iteration, rollout count, curve and per-iteration history; loaded with ``weights_only=True``). A rerun into the same
+``out`` (``learner.resume``, true by default) continues after the last finished iteration; rollout samplers are
+seeded from (seed, iteration, group, rollout), so a killed and resumed run gives the weights of an uninterrupted one.
+The rerun must have the same init and GRPO settings (``iterations`` and ``eval_every`` may grow).
 """
 
 from __future__ import annotations
@@ -244,8 +250,25 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     bap = float(g.get("blocked_advantage", 1.0))
     tb = SummaryWriter(str(out / "tb"))
     curve: list[dict[str, Any]] = []
+    history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    episodes = 0
+    episodes, start = 0, 0
+    identity = json.dumps({"init": str(init), "seed": seed, "grpo": {k: v for k, v in g.items() if k not in ("iterations", "eval_every")}})
+    state = ck.load_train_state(out / "checkpoint") if learner.get("resume", True) else None
+    if state is not None:
+        if str(state.get("identity")) != identity:
+            rollouts.close()
+            raise ConfigError(
+                str(out / "checkpoint" / ck.STATE),
+                "the run dir holds a GRPO run with another init, seed or settings",
+                hint="use a new out dir, or learner.resume=false",
+            )
+        net.load_state_dict(state["net"])
+        opt.load_state_dict(state["optimizer"])
+        start, episodes = int(state["iteration"]), int(state["episodes"])
+        curve, history = json.loads(str(state["curve"])), json.loads(str(state["history"]))
+        t0 -= float(state["wall_s"])
+        log(f"resumed after iteration {start} ({episodes} rollout episodes) from {out / 'checkpoint'}")
 
     def log_eval(it: int) -> dict[str, Any]:
         net.eval()
@@ -264,24 +287,33 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
         log(f"iteration {it}: {row}")
         return row
 
-    history: list[dict[str, Any]] = []
-
     def write_rollouts() -> None:
         tmp = out / "rollouts.json.tmp"
         tmp.write_text(json.dumps(history, indent=2) + "\n", encoding="utf-8")
         os.replace(tmp, out / "rollouts.json")
 
-    def save() -> None:
+    def save(it: int) -> None:
         tensors_out = {f"net.{k}": v for k, v in net.state_dict().items()}
         ck.save(
             out / "checkpoint",
             tensors_out,
-            {**config, "algo": "grpo", "init": str(init), "iterations": len(curve) and curve[-1]["iteration"], "grpo": g},
+            {**config, "algo": "grpo", "init": str(init), "iterations": it, "evaluated": len(curve) and curve[-1]["iteration"], "grpo": g},
+            {
+                "net": net.state_dict(),
+                "optimizer": opt.state_dict(),
+                "identity": identity,
+                "iteration": it,
+                "episodes": episodes,
+                "curve": json.dumps(curve),
+                "history": json.dumps(history),
+                "wall_s": time.perf_counter() - t0,
+            },
         )
 
     try:
-        log_eval(0)
-        for it in range(1, iters + 1):
+        if not curve:
+            log_eval(0)
+        for it in range(start + 1, iters + 1):
             cond = [seeds[((it - 1) * G + j) % len(seeds)] for j in range(G)]
             rows: list[tuple[Any, int]] = []
             blocked_rows: list[bool] = []
@@ -342,7 +374,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
             )
             if it % int(g.get("eval_every", 5)) == 0 or it == iters:
                 log_eval(it)
-                save()
+            save(it)
     finally:
         tb.close()
         rollouts.close()

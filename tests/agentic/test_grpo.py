@@ -3,11 +3,14 @@ and a tiny real run through the loop whose checkpoint loads back as `scheduler=l
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
+from engine import ConfigError
 from learning.agentic.grpo import Batch, decision_advantages, group_advantages, grpo_loss, train_grpo
 from learning.agentic.nets import Classifier
 from learning.agentic.train import train_scheduler
@@ -104,3 +107,46 @@ def test_blocked_decisions_get_their_own_penalty() -> None:
     adv = decision_advantages(np.array([0.5, 0.5, -1.0]), np.array([False, True, True]), 1.0)
     np.testing.assert_allclose(adv, [0.5, -0.5, -2.0])
     np.testing.assert_allclose(decision_advantages(np.array([0.3]), np.array([True]), 0.0), [0.3])
+
+
+def test_grpo_resumes_after_a_kill(tmp_path: Path, toy_runs: dict[str, Path]) -> None:
+    from learning import checkpoint as ck
+
+    sft = tmp_path / "sft"
+    train_scheduler({**TINY_SCHED, "steps": 20, "episodes": 1}, [str(toy_runs["clean"])], sft, seed=0, log=lambda _: None)
+    grpo = {
+        "overrides": ["+experiment=toy", "loop.budgets.steps=60", DROP],
+        "seeds": [1, 2],
+        "groups": 1,
+        "group_size": 2,
+        "iterations": 2,
+        "epochs": 1,
+        "kl": 0.05,
+        "eval_seeds": [100000],
+        "eval_every": 2,
+    }
+    learner = {**TINY_SCHED, "grpo": grpo}
+    whole = train_grpo(learner, str(sft / "checkpoint"), tmp_path / "whole", seed=0, log=lambda _: None)
+
+    class Killed(Exception):
+        pass
+
+    def kill_in_iteration_2(message: str) -> None:
+        if message.startswith("iteration 2: rollouts"):
+            raise Killed  # after iteration 2's rollouts and update, before its checkpoint
+
+    with pytest.raises(Killed):
+        train_grpo(learner, str(sft / "checkpoint"), tmp_path / "killed", seed=0, log=kill_in_iteration_2)
+    assert ck.load_train_state(tmp_path / "killed" / "checkpoint")["iteration"] == 1
+    said: list[str] = []
+    resumed = train_grpo(learner, str(sft / "checkpoint"), tmp_path / "killed", seed=0, log=said.append)
+    assert any(m.startswith("resumed after iteration 1") for m in said)
+    assert resumed["rollout_episodes"] == whole["rollout_episodes"] == 4
+    a, _ = ck.load(tmp_path / "whole" / "checkpoint")
+    b, _ = ck.load(tmp_path / "killed" / "checkpoint")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)  # the weights of the uninterrupted run
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    curve = lambda d: strip(json.loads((tmp_path / d / "curve.json").read_text()))
+    assert curve("killed") == curve("whole") and [r["iteration"] for r in curve("whole")] == [0, 2]
+    with pytest.raises(ConfigError, match="another init, seed or settings"):
+        train_grpo({**learner, "grpo": {**grpo, "lr": 0.5}}, str(sft / "checkpoint"), tmp_path / "killed", seed=0, log=lambda _: None)
