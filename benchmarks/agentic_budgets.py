@@ -6,7 +6,9 @@
 Per world (toy; dm_control): clean expert demonstrations (rule scheduler, oracle verifier, template planner; seeds
 0…N-1) → ``esk train learner=planner``'s code, which writes ``budgets.json`` (chunks per subgoal verb: the 95th
 percentile of the chunks the demonstrations spent, + 1) and trains the learned planner. Then, per task, on evaluation
-seeds 100000+ (never used to tune anything), with dropped objects (p = 0.5) and without faults:
+seeds 100000+ (never used to tune anything), with dropped objects (p = 0.5), without faults, and with an actor
+slower than the demonstrations' (``slow``: chunks of half the length, so every subgoal needs about twice the chunks
+the budgets were estimated from):
 
 - ``static``: the template planner, every subgoal gets the loop's ``chunks_per_subgoal`` (6);
 - ``demo budgets``: the template planner with ``planner.budgets=budgets.json``;
@@ -94,7 +96,8 @@ def main() -> None:
                 "demo budgets": [f"planner.budgets={budgets}"],
                 "learned planner": ["planner=learned", f"planner.checkpoint={ckpt}"],
             }
-            for fault_name, fault in (("drop", [drop]), ("clean", [])):
+            slow = ["actor.horizon=4"] if task.startswith("toy") else ["actor.horizon=8"]  # half the demonstrations' chunk
+            for fault_name, fault in (("drop", [drop]), ("clean", []), ("slow", slow)):
                 for arm, extra in arms.items():
                     key = f"{task}|{fault_name}|{arm}"
                     t1 = time.perf_counter()

@@ -1,6 +1,10 @@
 # The learned scheduler (learning/agentic/train.py, grpo.py): a structured encoding of Ψ -> a decision label, trained
 # unmasked on the teacher's decisions (+ unlikelihood on blocked ones); masked to the admissible set when deployed.
+# model: mlp (a feature row of Ψ, `layers` x `hidden`) or gru (a GRU of `hidden` units over Ψ's tokens: the last 12
+# decisions with their outcomes, then phase, artifacts, admissible set, verification, error, budgets, plan progress).
 name: scheduler
+model: mlp
+emb: 32                 # model=gru: token embedding size
 steps: 1500
 batch_size: 256
 lr: 2.0e-3

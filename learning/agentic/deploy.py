@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from engine import AdvanceStage, ConfigError, FinishRun, InfraFailure, RunSkill, Verdict
-from learning.agentic.encode import PsiEncoder, VerifierEncoder
+from learning.agentic.encode import PsiEncoder, VerifierEncoder, psi_encoder
 from learning.agentic.samples import CONTINUE, DONE
 
 VERIFIER_FORMAT = "embodiedskills.learned_verifier"
@@ -39,16 +39,22 @@ def load_checkpoint(path: str | Path, key: str, fmt: str) -> tuple[dict[str, Any
 
 def build_net(config: dict[str, Any], tensors: dict[str, Any] | None = None, path: str | Path = "") -> Any:
     """The classifier a checkpoint config describes (weights loaded when ``tensors`` is given)."""
-    from learning.agentic.nets import Classifier
+    from learning.agentic.nets import Classifier, ImageClassifier, SeqClassifier
 
-    net = Classifier(
-        config["feat_dim"],
-        len(config["classes"]),
-        hidden=config["hidden"],
-        layers=config["layers"],
-        vocab=len(config.get("vocab") or []),
-        text_dim=config.get("text_dim", 32),
-    )
+    classes = len(config["classes"])
+    if config.get("model", "mlp") == "gru":  # the sequence scheduler over Ψ's tokens
+        net = SeqClassifier(len(config["token_vocab"]), classes, hidden=config["hidden"], emb=config.get("emb", 32))
+    else:
+        kw = {
+            "hidden": config["hidden"],
+            "layers": config["layers"],
+            "vocab": len(config.get("vocab") or []),
+            "text_dim": config.get("text_dim", 32),
+        }
+        if config.get("image"):  # the verifier that sees the camera image
+            net = ImageClassifier(config["feat_dim"], classes, channels=config.get("channels", 32), **kw)
+        else:
+            net = Classifier(config["feat_dim"], classes, **kw)
     if tensors is not None:
         try:
             net.load_state_dict({k[len("net.") :]: v for k, v in tensors.items() if k.startswith("net.")})
@@ -91,6 +97,18 @@ class LearnedVerifier:
         x = (x - self.norm["f_mean"]) / self.norm["f_std"]
         return x[None].astype(np.float32), self.vocab.ids(subgoal, 8)[None]
 
+    def image(self, obs: Any) -> np.ndarray | None:
+        """The camera image the verifier was trained on (a batch of one), or None for a features-only verifier."""
+        key = self.config.get("image")
+        if not key:
+            return None
+        img = obs.get(key) if hasattr(obs, "get") else None
+        if img is None or np.asarray(img).shape != tuple(self.config["image_shape"]):
+            raise InfraFailure(
+                "verifier_unavailable", f"learned verifier: the observation lacks the camera image {key!r} {self.config['image_shape']}"
+            )
+        return np.ascontiguousarray(img, dtype=np.uint8)[None]  # a rendered frame may be a flipped (negative-stride) view
+
     def verify(self, request: Any) -> Verdict:
         """The most likely verdict class, turned into the loop's route."""
         import torch
@@ -98,8 +116,10 @@ class LearnedVerifier:
         t0 = time.perf_counter()
         plan = [s.text for s in request.plan]
         x, ids = self.inputs(request.observation, request.subgoal.text, plan, int(request.subgoal_index), int(request.chunks_on_subgoal))
+        img = self.image(request.observation)
         with torch.no_grad():
-            logits = self.net(torch.from_numpy(x), torch.from_numpy(ids))[0]
+            extra = () if img is None else (torch.from_numpy(img),)
+            logits = self.net(torch.from_numpy(x), torch.from_numpy(ids), *extra)[0]
         label = self.classes[int(logits.argmax())]
         self.seconds.append(time.perf_counter() - t0)
         return verdict_of(label, int(request.subgoal_index), len(plan))
@@ -140,7 +160,7 @@ class LearnedScheduler:
         seed: int = 0,
     ) -> None:
         self.net, self.config = net, config
-        self.encoder = PsiEncoder(**config["encoder"])
+        self.encoder = psi_encoder(config["encoder"])
         self.compiled = compiled
         self.mask, self.sample, self.temperature = bool(mask), bool(sample), float(temperature)
         self.seed = seed

@@ -231,3 +231,95 @@ class PsiEncoder:
             np.array([done / n, (index + 1) / n, float(bool(plan)), float(any(p.get("status") in ("pending", "active") for p in plan))])
         )
         return np.concatenate(parts).astype(np.float32)
+
+
+#: Used-fraction bins of a budget in Ψ's token form (0, <¼, <½, <¾, <1, spent).
+BUDGET_BINS = 6
+
+
+class PsiTokens(PsiEncoder):
+    """Ψ as a token sequence, for the sequence-model scheduler (``learner.model=gru``): the last ``history``
+    decisions with their outcomes (oldest first), then the state — the phase, every artifact with its freshness,
+    the admissible set, the latest verification (route, failure), the latest error (kind, code), each budget's used
+    fraction (binned) and plan progress (binned). Ids are padded with 0 at the end, cut from the front."""
+
+    def __init__(self, *layout: Sequence[str], length: int = 96, history: int = 12, **named: Sequence[str]) -> None:
+        """``layout``: :class:`PsiEncoder`'s (labels, phases, kinds, routes, budgets, codes)."""
+        super().__init__(*layout, **named)
+        self.length, self.history = int(length), int(history)
+        vocab = ["<pad>", "<unk>", "<state>"]
+        vocab += [f"hist:{x}" for x in self.labels] + [f"out:{o}" for o in OUTCOMES]
+        vocab += [f"phase:{p}" for p in self.phases]
+        vocab += [f"art:{k}:{f}" for k in self.kinds for f in ("fresh", "stale")]
+        vocab += [f"adm:{x}" for x in self.labels]
+        vocab += [f"ver:{r}" for r in self.routes] + [f"verfail:{c}" for c in self.codes]
+        vocab += [f"err:{k}" for k in ERROR_KINDS] + [f"code:{c}" for c in self.codes]
+        vocab += [f"budget:{b}:{i}" for b in self.budgets for i in range(BUDGET_BINS)]
+        vocab += [f"done:{i}" for i in range(BUDGET_BINS)] + [f"at:{i}" for i in range(BUDGET_BINS)] + ["plan:none", "plan:left"]
+        self.vocab = vocab
+        self._tok = {t: i for i, t in enumerate(vocab)}
+
+    @classmethod
+    def of_loop(cls, compiled: Any, codes: Sequence[str] = (), length: int = 96, history: int = 12) -> PsiTokens:
+        """The token layout of a compiled loop."""
+        base = PsiEncoder.of_loop(compiled, codes).config()
+        return cls(**base, length=length, history=history)
+
+    def config(self) -> dict[str, Any]:
+        """What a checkpoint stores to rebuild this encoder (``sequence`` marks the token form)."""
+        return {**super().config(), "length": self.length, "history": self.history, "sequence": True}
+
+    @property
+    def dim(self) -> int:
+        """Length of a token row."""
+        return self.length
+
+    @staticmethod
+    def _bin(frac: float) -> int:
+        return 0 if frac <= 0 else BUDGET_BINS - 1 if frac >= 1 else 1 + min(BUDGET_BINS - 3, int(frac * (BUDGET_BINS - 2)))
+
+    def tokens(self, ctx: Mapping[str, Any]) -> list[str]:
+        """Ψ's tokens as strings (unknown names are kept and map to ``<unk>``)."""
+        out: list[str] = []
+        for h in list(ctx.get("history", []))[-self.history :]:
+            out += [f"hist:{h.get('decision')}", f"out:{str(h.get('outcome', 'ok')).split(':')[0]}"]
+        out += ["<state>", f"phase:{ctx.get('phase')}"]
+        arts = ctx.get("artifacts", {}) or {}
+        out += [f"art:{k}:{'fresh' if arts[k].get('fresh') else 'stale'}" for k in self.kinds if k in arts]
+        out += [f"adm:{a}" for a in ctx.get("admissible", [])]
+        ver = arts.get("verification") or {}
+        if ver.get("fresh"):
+            summary = ver.get("summary") or {}
+            out.append(f"ver:{summary.get('route')}")
+            if summary.get("failure"):
+                out.append(f"verfail:{summary.get('failure')}")
+        errors = list(ctx.get("errors", []))
+        if errors:
+            out += [f"err:{errors[-1].get('kind')}", f"code:{errors[-1].get('code')}"]
+        budgets = ctx.get("budgets", {}) or {}
+        out += [f"budget:{b}:{self._bin(budgets[b]['used'] / max(1, budgets[b]['limit']))}" for b in self.budgets if b in budgets]
+        plan = list(ctx.get("plan", []))
+        if not plan:
+            return [*out, "plan:none"]
+        n = len(plan)
+        sub = ctx.get("subgoal") or {}
+        index = sub.get("index", -1) if isinstance(sub, dict) else -1
+        out += [f"done:{self._bin(sum(p.get('status') == 'done' for p in plan) / n)}", f"at:{self._bin((index + 1) / n)}"]
+        if any(p.get("status") in ("pending", "active") for p in plan):
+            out.append("plan:left")
+        return out
+
+    def __call__(self, ctx: Mapping[str, Any]) -> np.ndarray:  # type: ignore[override]
+        """One row of token ids (int64, length :attr:`length`)."""
+        ids = [self._tok.get(t, 1) for t in self.tokens(ctx)][-self.length :]
+        row = np.zeros(self.length, dtype=np.int64)
+        row[: len(ids)] = ids
+        return row
+
+
+def psi_encoder(config: Mapping[str, Any]) -> PsiEncoder:
+    """The Ψ encoder a checkpoint's ``encoder`` config describes (features, or tokens when ``sequence`` is set)."""
+    c = dict(config)
+    if c.pop("sequence", False):
+        return PsiTokens(**c)
+    return PsiEncoder(**c)

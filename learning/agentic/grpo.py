@@ -40,13 +40,18 @@ EPS = 1e-6
 class Batch:
     """Decisions of a set of rollouts: inputs, admissible masks, chosen labels, their old log-probs, advantages, ownership."""
 
-    x: np.ndarray  # (N, F) float32
+    x: np.ndarray  # (N, F) float32 features, or (N, T) int64 tokens
     mask: np.ndarray  # (N, L) bool
     action: np.ndarray  # (N,) int64
     old_logp: np.ndarray  # (N,) float32
     adv: np.ndarray  # (N,) float32
     own: np.ndarray  # (N,) bool: the scheduler's own decision (the only rows the loss sees)
     weight: np.ndarray | None = None  # (N,) per-row weight (1 / the episode's decisions: every episode counts once)
+
+
+def _rows(x: np.ndarray) -> np.ndarray:
+    """Model inputs as the net takes them: float32 feature rows, or int64 token rows (the sequence scheduler)."""
+    return x.astype(np.int64) if np.issubdtype(x.dtype, np.integer) else x.astype(np.float32)
 
 
 def group_advantages(returns: np.ndarray, groups: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -338,7 +343,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
             n_rows = np.bincount([e for _, e in rows], minlength=len(returns)).clip(min=1)
             adv_ep = group_advantages(np.asarray(returns), np.asarray(groups), np.asarray(valid, dtype=bool))
             batch = Batch(
-                x=np.stack([p.x for p, _ in rows]).astype(np.float32),
+                x=_rows(np.stack([p.x for p, _ in rows])),
                 mask=np.stack([p.mask for p, _ in rows]),
                 action=np.array([p.action for p, _ in rows], dtype=np.int64),
                 old_logp=np.array([p.logp for p, _ in rows], dtype=np.float32),

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from engine import ConfigError
-from learning.agentic.deploy import SCHEDULER_FORMAT, VERIFIER_FORMAT
-from learning.agentic.encode import PsiEncoder, VerifierEncoder
+from learning.agentic.deploy import SCHEDULER_FORMAT, VERIFIER_FORMAT, build_net
+from learning.agentic.encode import PsiEncoder, PsiTokens, VerifierEncoder
 from learning.agentic.samples import SchedulerSample, VerifierSample, samples_from_runs
 
 
@@ -177,12 +177,21 @@ def verifier_arrays(samples: list[VerifierSample], encoder: VerifierEncoder, voc
     return x, ids
 
 
+def verifier_images(samples: list[VerifierSample], camera: str) -> np.ndarray:
+    """The camera images of verifier samples, (N, H, W, 3) uint8; a sample without it is a one-line error."""
+    shapes = {np.asarray(s.observation.get(camera, np.zeros(0))).shape for s in samples}
+    if len(shapes) != 1 or len(next(iter(shapes))) != 3:
+        raise ConfigError(
+            "learner.image", f"the traces' observations have no camera image {camera!r} of one size", hint="collect with env.vision=true"
+        )
+    return np.stack([np.asarray(s.observation[camera], dtype=np.uint8) for s in samples])
+
+
 def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0, log: Any = print) -> dict[str, Any]:
     """Train (or resume) a learned verifier into ``out``; return the metrics (held-out accuracy and confusion)."""
     import torch
 
     from learning import features as F
-    from learning.agentic.nets import Classifier
 
     t_start = time.perf_counter()
     torch.set_num_threads(int(learner.get("threads", 1)))
@@ -190,6 +199,8 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
     samples: list[VerifierSample] = samples_from_runs(runs, ["verifier"])["verifier"]
     if not samples:
         raise ConfigError("data", "no verifier calls in the traces", hint="collect with a loop that has a verify phase (verifier=oracle)")
+    camera = learner.get("image")
+    images = verifier_images(samples, str(camera)) if camera else None
     encoder = VerifierEncoder.fit([s.observation for s in samples], [s.plan for s in samples])
     vocab = F.Vocab(sorted({w for s in samples for w in F.words(s.subgoal)}))
     classes = sorted({s.label for s in samples})
@@ -213,26 +224,38 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
         "hidden": int(learner["hidden"]),
         "layers": int(learner["layers"]),
         "text_dim": int(learner["text_dim"]),
+        "image": camera or None,
+        "image_shape": list(images.shape[1:]) if images is not None else None,
+        "channels": int(learner.get("channels", 32)),
         "data": runs,
         "seed": seed,
         "train_episodes": len(train_eps),
         "eval_episodes": sorted(eval_eps),
         "learner": learner,
     }
-    net = Classifier(
-        config["feat_dim"],
-        len(classes),
-        hidden=config["hidden"],
-        layers=config["layers"],
-        vocab=len(vocab.tokens),
-        text_dim=config["text_dim"],
-    )
+    net = build_net(config)
     fit = Fit(net, learner, out, config, {"f_mean": f_mean, "f_std": f_std}, seed, log)
     xt, it, yt = torch.from_numpy(xn), torch.from_numpy(ids), torch.from_numpy(y)
+    imt = torch.from_numpy(images) if images is not None else None
+    shift = int(learner.get("shift", 4))
+
+    def inputs(r: Any, augment: bool = False) -> tuple[Any, ...]:
+        if imt is None:
+            return xt[r], it[r]
+        img = imt[r]
+        if augment and shift > 0:  # one random shift of the batch (edge-padded): positions by a few pixels
+            dy, dx = (int(v) for v in fit.rng.integers(-shift, shift + 1, size=2))
+            img = torch.nn.functional.pad(img.permute(0, 3, 1, 2).float(), (shift,) * 4, mode="replicate")
+            h, w = imt.shape[1:3]
+            img = img[:, :, shift + dy : shift + dy + h, shift + dx : shift + dx + w].permute(0, 2, 3, 1).to(torch.uint8)
+        return xt[r], it[r], img
+
+    def predict(r: Any) -> Any:
+        return torch.cat([net(*inputs(r[i : i + 512])) for i in range(0, len(r), 512)]) if len(r) else torch.zeros(0, len(classes))
 
     def loss_on(rows: np.ndarray) -> Any:
         r = torch.from_numpy(tr[rows])
-        return torch.nn.functional.cross_entropy(net(xt[r], it[r]), yt[r], weight=weights)
+        return torch.nn.functional.cross_entropy(net(*inputs(r, augment=True)), yt[r], weight=weights)
 
     def evaluate() -> float:
         if len(ev) == 0:
@@ -240,7 +263,7 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
         net.eval()
         with torch.no_grad():
             r = torch.from_numpy(ev)
-            value = float(torch.nn.functional.cross_entropy(net(xt[r], it[r]), yt[r]))
+            value = float(torch.nn.functional.cross_entropy(predict(r), yt[r]))
         net.train()
         return value
 
@@ -250,7 +273,7 @@ def train_verifier(learner: dict[str, Any], data: Any, out: Path, seed: int = 0,
     train_s = fit.run(len(tr), loss_on, evaluate)
     net.eval()
     with torch.no_grad():
-        pred = net(xt, it).argmax(1).numpy()
+        pred = predict(torch.arange(len(samples))).argmax(1).numpy()
     metrics = {
         **run_metrics("verifier", fit.step, train_s, t_start, (len(tr), len(ev)), (len(train_eps), len(eval_eps))),
         "classes": classes,
@@ -286,8 +309,8 @@ def scheduler_arrays(samples: list[SchedulerSample], encoder: PsiEncoder) -> tup
     return x, m, y
 
 
-def scheduler_data(runs: list[str], codes: list[str] | None = None) -> tuple[list[SchedulerSample], PsiEncoder]:
-    """Scheduler samples of the runs and the encoder of their (single) loop."""
+def scheduler_data(runs: list[str], codes: list[str] | None = None, model: str = "mlp") -> tuple[list[SchedulerSample], PsiEncoder]:
+    """Scheduler samples of the runs and the encoder of their (single) loop (Ψ's tokens for ``model=gru``)."""
     from engine import validate_config
     from learning.agentic.samples import run_config, run_traces
 
@@ -298,7 +321,8 @@ def scheduler_data(runs: list[str], codes: list[str] | None = None) -> tuple[lis
     seen = {str(e.get("code")) for s in samples for e in s.context.get("errors", [])} | {
         str((s.context.get("artifacts", {}).get("verification") or {}).get("summary", {}).get("failure")) for s in samples
     }
-    encoder = PsiEncoder.of_loop(compiled, codes if codes is not None else sorted(c for c in seen if c not in ("None", "")))
+    codes = codes if codes is not None else sorted(c for c in seen if c not in ("None", ""))
+    encoder = PsiTokens.of_loop(compiled, codes) if model == "gru" else PsiEncoder.of_loop(compiled, codes)
     return samples, encoder
 
 
@@ -326,12 +350,13 @@ def train_scheduler(learner: dict[str, Any], data: Any, out: Path, seed: int = 0
     """Train (or resume) a learned scheduler into ``out``; return the metrics on held-out episodes."""
     import torch
 
-    from learning.agentic.nets import Classifier
-
     t_start = time.perf_counter()
     torch.set_num_threads(int(learner.get("threads", 1)))
     runs = data_dirs(data)
-    samples, encoder = scheduler_data(runs)
+    model = str(learner.get("model", "mlp"))
+    if model not in ("mlp", "gru"):
+        raise ConfigError("learner.model", f"unknown scheduler model {model!r}", hint="mlp (a feature row of Ψ) or gru (Ψ's tokens)")
+    samples, encoder = scheduler_data(runs, model=model)
     teachers = set(learner.get("teachers") or ["rule"])
     pos_ok = np.array([s.blocked is None and s.scheduler in teachers and encoder.label_index(s.label) >= 0 for s in samples], dtype=bool)
     neg_ok = np.array([s.blocked is not None and encoder.label_index(s.label) >= 0 for s in samples], dtype=bool)
@@ -360,6 +385,9 @@ def train_scheduler(learner: dict[str, Any], data: Any, out: Path, seed: int = 0
         "feat_dim": int(encoder.dim),
         "hidden": int(learner["hidden"]),
         "layers": int(learner["layers"]),
+        "model": model,
+        "emb": int(learner.get("emb", 32)),
+        "token_vocab": getattr(encoder, "vocab", None),
         "data": runs,
         "seed": seed,
         "teachers": sorted(teachers),
@@ -368,7 +396,7 @@ def train_scheduler(learner: dict[str, Any], data: Any, out: Path, seed: int = 0
         "learner": learner,
         "algo": "sft",
     }
-    net = Classifier(encoder.dim, len(encoder.labels), hidden=config["hidden"], layers=config["layers"])
+    net = build_net(config)
     fit = Fit(net, learner, out, config, {}, seed, log)
     xt, yt = torch.from_numpy(x), torch.from_numpy(y)
     lam = float(learner.get("negative_weight", 0.5))

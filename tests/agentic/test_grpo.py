@@ -14,6 +14,7 @@ from engine import ConfigError
 from learning.agentic.grpo import Batch, decision_advantages, group_advantages, grpo_loss, train_grpo
 from learning.agentic.nets import Classifier
 from learning.agentic.train import train_scheduler
+from learning.checkpoint import load as ck_load
 from tests.agentic.conftest import DROP, TINY_SCHED, run_into
 
 
@@ -150,3 +151,20 @@ def test_grpo_resumes_after_a_kill(tmp_path: Path, toy_runs: dict[str, Path]) ->
     assert curve("killed") == curve("whole") and [r["iteration"] for r in curve("whole")] == [0, 2]
     with pytest.raises(ConfigError, match="another init, seed or settings"):
         train_grpo({**learner, "grpo": {**grpo, "lr": 0.5}}, str(sft / "checkpoint"), tmp_path / "killed", seed=0, log=lambda _: None)
+
+
+def test_grpo_trains_the_sequence_scheduler(tmp_path: Path, toy_runs: dict[str, Path]) -> None:
+    sft = tmp_path / "sft"
+    tiny = {**TINY_SCHED, "model": "gru", "emb": 8, "hidden": 16, "steps": 10, "episodes": 1}
+    train_scheduler(tiny, [str(toy_runs["clean"])], sft, seed=0, log=lambda _: None)
+    grpo = {"overrides": ["+experiment=toy", "loop.budgets.steps=60"], "seeds": [1], "groups": 1, "group_size": 2, "iterations": 1}
+    m = train_grpo(
+        {**tiny, "grpo": {**grpo, "epochs": 1, "eval_seeds": [100000], "eval_every": 1}},
+        str(sft / "checkpoint"),
+        tmp_path / "g",
+        log=lambda _: None,
+    )
+    assert m["rollout_episodes"] == 2
+    a, _ = ck_load(sft / "checkpoint")
+    b, cfg = ck_load(tmp_path / "g" / "checkpoint")
+    assert cfg["model"] == "gru" and cfg["algo"] == "grpo" and any(not torch.equal(a[k], b[k]) for k in a)  # the update moved it

@@ -115,3 +115,28 @@ def test_clear_errors(tmp_path: Path, sched_ckpt: Path) -> None:
         LearnedVerifier.load(tmp_path / "missing")
     proc = esk("run", "+experiment=toy", "scheduler=learned", f"scheduler.checkpoint={bad}")
     assert proc.returncode == 2 and "pickle" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_sequence_scheduler_over_psi_tokens(toy_runs: dict[str, Path], tmp_path: Path) -> None:
+    from learning.agentic.encode import PsiTokens
+    from learning.agentic.samples import scheduler_samples
+
+    runs = [str(toy_runs[k]) for k in ("clean", "drop", "random")]
+    m = train_scheduler({**TINY_SCHED, "model": "gru", "emb": 8, "hidden": 16, "steps": 30}, runs, tmp_path, seed=0, log=lambda _: None)
+    assert m["eval"] and m["negatives"] > 0
+    v = validate_config(compose(["+experiment=toy", DROP]))
+    sched = LearnedScheduler.load(tmp_path / "checkpoint", v.compiled, mask=True, sample=True, seed=2)
+    assert isinstance(sched.encoder, PsiTokens)
+    # Ψ's tokens name what Ψ holds: the phase, the admissible set, the last decisions and their outcomes
+    s = next(x for x in scheduler_samples(min((toy_runs["drop"] / "traces").glob("*.jsonl")), v.compiled) if x.context.get("history"))
+    toks = sched.encoder.tokens(s.context)
+    assert f"phase:{s.context['phase']}" in toks and {f"adm:{a}" for a in s.admissible} <= set(toks)
+    assert toks[:2] == [f"hist:{s.context['history'][0]['decision']}", f"out:{s.context['history'][0]['outcome'].split(':')[0]}"]
+    ids = sched.encoder(s.context)
+    assert (ids[: len(toks)] > 1).all() and (ids[len(toks) :] == 0).all()  # every token known, padded at the end
+    loop, _ = _loop(["+experiment=toy", DROP, "loop.budgets.steps=150"], sched)
+    counter = BlockCounter()
+    loop.run_episode(100000, observers=[counter])
+    assert sched.steps and all(p.mask[p.action] for p in sched.steps) and "not_admissible" not in counter.codes
+    with pytest.raises(ConfigError, match="learner.model"):
+        train_scheduler({**TINY_SCHED, "model": "lstm"}, runs, tmp_path / "bad", seed=0, log=lambda _: None)
