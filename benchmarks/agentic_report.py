@@ -109,6 +109,100 @@ def all_learned(path: Path) -> list[str]:
     return out
 
 
+def budgets(path: Path) -> list[str]:
+    r = json.loads(path.read_text())
+    out = [
+        "### Planner-set chunk budgets and the learned planner (evaluation seeds 100000–100019, 20 episodes per cell)",
+        "",
+        "| task | condition | planner | success | mean env steps | mean chunks | recoveries / episode | budget spent / episode | ends |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, c in r["cells"].items():
+        parts = key.split("|")
+        if len(parts) != 3:
+            continue
+        task, cond, arm = parts
+        ends = ", ".join(f"{k} {v}" for k, v in c["reasons"].items())
+        out.append(
+            f"| {task} | {cond} | {arm} | {pct(c['success'])} | {c['mean_env_steps']:.1f} | {c['mean_chunks']:.1f} | {c['recoveries']:.2f} | {c['budget_exhausted']:.2f} | {ends} |"
+        )
+    out += ["", "Chunk budgets per verb from the demonstrations (95th percentile of the chunks spent + 1; loop default 6):", ""]
+    for world, w in r["worlds"].items():
+        m = w["training"]
+        out.append(
+            f"- {world} ({', '.join(w['tasks'])}; {r['demos_per_task']} clean demonstrations per task, seeds 0–{r['demos_per_task'] - 1}): "
+            f"{m['budgets']}. Learned planner: {m['parameters']} parameters, {m['steps']} steps in {m['train_s']} s; "
+            f"plan exact-match train {pct(m['train'].get('plan_exact'))}, held-out demonstrations {pct(m['eval'].get('plan_exact'))} "
+            f"({m['eval_episodes']} episodes; with budgets {pct(m['eval'].get('plan_and_budgets_exact'))})"
+        )
+    out += ["", "Learned planner on the planner calls of the evaluation traces (seeds 100000+, inputs as deployed):", ""]
+    for key, c in r["cells"].items():
+        if key.endswith("|plan_match"):
+            out.append(
+                f"- {key.split('|')[0]}: plan exact {pct(c['plan_exact'])}, plan and budgets exact {pct(c['plan_and_budgets_exact'])} ({c['calls']} calls)"
+            )
+    return out
+
+
+def vision(path: Path) -> list[str]:
+    r = json.loads(path.read_text())
+    out = [
+        f"### Learned verifier with the camera image ({r['task']}, {' '.join(r['overrides'][1:])}; {r['seeds']})",
+        "",
+        "| verifier | inputs | held-out accuracy vs oracle (calls) | closed-loop success, mean env steps | parameters | training |",
+        "|---|---|---|---|---|---|",
+    ]
+    names = {"image": "camera image (CNN keypoints) + readings + subgoal words", "blind": "readings + subgoal words (no image, no poses)"}
+    for arm in ("image", "blind"):
+        if arm not in r:
+            continue
+        a, m, c = r[arm], r[arm]["training"], r[arm]["closed_loop"]
+        out.append(
+            f"| {arm} | {names[arm]} | {pct(a['eval_accuracy'])} ({a['eval_calls']}) | {pct(c['success'])}, {c['mean_env_steps']:.0f} | "
+            f"{m['parameters']} | {m['steps']} steps, {m['train_s']} s, {m['train_samples']} train / {m['eval_samples']} held-out calls |"
+        )
+    if "oracle_closed_loop" in r:
+        c = r["oracle_closed_loop"]
+        out.append(f"| oracle | privileged state | – | {pct(c['success'])}, {c['mean_env_steps']:.0f} | – | – |")
+    out += ["", "Confusion on the evaluation traces (true → predicted: count):", ""]
+    for arm in ("image", "blind"):
+        if arm in r:
+            conf = r[arm]["eval_confusion"]
+            out.append(
+                f"- {arm}: " + "; ".join(f"{a} → " + ", ".join(f"{b}: {n}" for b, n in sorted(p.items())) for a, p in sorted(conf.items()))
+            )
+    return out
+
+
+def sequence(path: Path) -> list[str]:
+    r = json.loads(path.read_text())
+    out = [
+        "### The scheduler as a sequence model over Ψ (GRU over Ψ's tokens) vs the MLP (evaluation seeds 100000–100019, dropped objects)",
+        "",
+        "| task | scheduler | agreement with rule unmasked / masked (decisions) | invalid unmasked / masked (offline) | closed loop masked | closed loop unmasked (blocked by code) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for key, c in r["cells"].items():
+        parts = key.split("|")
+        if len(parts) != 2:
+            continue
+        o, cm, cu = c["offline"], c["masked"], c["unmasked"]
+        out.append(
+            f"| {parts[0]} | {parts[1]} | {pct(o.get('agreement_unmasked'))} / {pct(o.get('agreement_masked'))} ({c['decisions']}) "
+            f"| {pct(o.get('invalid_unmasked'))} / {pct(o.get('invalid_masked'))} | {pct(cm['success'])}, {cm['mean_env_steps']:.0f} steps "
+            f"| {pct(cu['success'])}, {cu['mean_env_steps']:.0f} steps ({cu['blocked_codes'] or 'none'}) |"
+        )
+    out += ["", "Training (seed 0):", ""]
+    for key, c in r["cells"].items():
+        if key.endswith("|training"):
+            world, arm, _ = key.split("|")
+            out.append(
+                f"- {world} {arm}: {c['train_decisions']} train / {c['eval_decisions']} held-out decisions, {c['negatives']} blocked negatives, "
+                f"{c['parameters']} parameters, {c['train_s']} s; held-out agreement unmasked {pct(c['eval'].get('agreement_unmasked'))}"
+            )
+    return out
+
+
 def main() -> None:
     lines: list[str] = []
     for name, fn in (
@@ -116,6 +210,9 @@ def main() -> None:
         ("agentic_grpo.json", grpo),
         ("agentic_grpo_episode_penalty_only.json", grpo),
         ("agentic_all_learned.json", all_learned),
+        ("agentic_budgets.json", budgets),
+        ("agentic_vision.json", vision),
+        ("agentic_sequence.json", sequence),
     ):
         if (RESULTS / name).is_file():
             lines += [*fn(RESULTS / name), ""]

@@ -4,7 +4,7 @@ Input: the planner interface's own fields, the instruction and the first observa
 template, never privileged state). Output: the plan, a sequence of subgoal texts, each with a chunk budget.
 
 Model: a GRU encodes the instruction's words; an MLP the observation's numeric readings (the keys every training
-observation had, z-scored); together they start a GRU decoder that writes the plan word by word (``<sep>`` ends a
+observation had, z-scored); together they start (and are read at every step by) a GRU decoder that writes the plan word by word (``<sep>`` ends a
 subgoal, ``<eos>`` the plan) and, at each ``<sep>``, regresses the log of that subgoal's chunk budget. Targets are
 the plans the deployed planner returned in the traces (:func:`~learning.agentic.samples.planner_samples`) and the
 budgets estimated from the demonstrations' chunk counts (:func:`~learning.agentic.samples.chunk_budgets`); the same
@@ -119,7 +119,7 @@ def build_net(config: dict[str, Any]) -> Any:
             self.obs = nn.Sequential(nn.Linear(obs_dim, hidden), nn.GELU()) if obs_dim else None
             self.start = nn.Sequential(nn.Linear(hidden * (2 if obs_dim else 1), hidden), nn.Tanh())
             self.tok = nn.Embedding(tokens, emb, padding_idx=0)
-            self.dec = nn.GRU(emb, hidden, batch_first=True)
+            self.dec = nn.GRU(emb + hidden, hidden, batch_first=True)  # every step also reads the encoding
             self.head = nn.Linear(hidden, tokens)
             self.budget = nn.Linear(hidden, 1)
 
@@ -132,11 +132,13 @@ def build_net(config: dict[str, Any]) -> Any:
             return self.start(h)[None]
 
         def forward(self, ids: torch.Tensor, obs: torch.Tensor, inp: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            out, _ = self.dec(self.tok(inp), self.encode(ids, obs))
+            h = self.encode(ids, obs)
+            e = self.tok(inp)
+            out, _ = self.dec(torch.cat([e, h[0][:, None].expand(-1, e.shape[1], -1)], dim=2), h)
             return self.head(out), self.budget(out).squeeze(-1)
 
-        def step(self, tok: torch.Tensor, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-            out, h = self.dec(self.tok(tok)[:, None], h)
+        def step(self, tok: torch.Tensor, h: torch.Tensor, ctx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+            out, h = self.dec(torch.cat([self.tok(tok), ctx[0]], dim=1)[:, None], h)
             return self.head(out[:, 0]), self.budget(out[:, 0]).squeeze(-1), h
 
     return PlannerNet(
@@ -150,13 +152,13 @@ def decode(net: Any, coder: PlanCoder, ids: np.ndarray, obs: np.ndarray, max_len
 
     with torch.no_grad():
         ids_t, obs_t = torch.from_numpy(ids), torch.from_numpy(obs)
-        h = net.encode(ids_t, obs_t)
+        h = ctx = net.encode(ids_t, obs_t)
         tok = torch.full((len(ids),), coder.tokens.index(BOS), dtype=torch.long)
         rows: list[list[int]] = [[] for _ in range(len(ids))]
         budgets: list[list[float]] = [[] for _ in range(len(ids))]
         done = np.zeros(len(ids), dtype=bool)
         for _ in range(max_len):
-            logits, logb, h = net.step(tok, h)
+            logits, logb, h = net.step(tok, h, ctx)
             tok = logits.argmax(1)
             for r, (t, b) in enumerate(zip(tok.tolist(), logb.tolist(), strict=True)):
                 if done[r]:
