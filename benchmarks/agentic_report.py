@@ -117,11 +117,17 @@ def budgets(path: Path) -> list[str]:
         "| task | condition | planner | success | mean env steps | mean chunks | recoveries / episode | budget spent / episode | ends |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for key, c in r["cells"].items():
-        parts = key.split("|")
-        if len(parts) != 3:
-            continue
-        task, cond, arm = parts
+    conds, arms = ["clean", "drop", "slow"], ["static", "demo budgets", "learned planner"]
+    rows = [k.split("|") for k in r["cells"] if len(k.split("|")) == 3]
+    rows.sort(
+        key=lambda p: (
+            r["tasks"].index(p[0]) if p[0] in r["tasks"] else 99,
+            conds.index(p[1]) if p[1] in conds else 9,
+            arms.index(p[2]) if p[2] in arms else 9,
+        )
+    )
+    for task, cond, arm in rows:
+        c = r["cells"][f"{task}|{cond}|{arm}"]
         ends = ", ".join(f"{k} {v}" for k, v in c["reasons"].items())
         out.append(
             f"| {task} | {cond} | {arm} | {pct(c['success'])} | {c['mean_env_steps']:.1f} | {c['mean_chunks']:.1f} | {c['recoveries']:.2f} | {c['budget_exhausted']:.2f} | {ends} |"
