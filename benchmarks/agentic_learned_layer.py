@@ -65,8 +65,8 @@ def main() -> None:
         }
         for name, extra in rows.items():
             model = "gru" if "GRU" in name else "mlp"
-            if extra and not (Path(a.schedulers) / world / model / "checkpoint" / "model.safetensors").is_file():
-                print(f"{task} | {name}: skipped, no {model} scheduler yet", flush=True)
+            if extra and not (Path(a.schedulers) / world / model / "metrics.json").is_file():  # written when training ends
+                print(f"{task} | {name}: skipped, no trained {model} scheduler yet", flush=True)
                 continue
             r = closed_loop([*task_overrides(task), drop, *extra], seeds)
             out["rows"][f"{task}|{name}"] = r
