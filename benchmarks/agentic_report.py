@@ -209,6 +209,26 @@ def sequence(path: Path) -> list[str]:
     return out
 
 
+def learned_layer(path: Path) -> list[str]:
+    r = json.loads(path.read_text())
+    out = [
+        f"### The agentic layer all learned, expert actor (seeds {r['seeds'][0]}–{r['seeds'][-1]}, {r['faults']}; 20 episodes per row)",
+        "",
+        "| task | components | success | mean env steps | blocked |",
+        "|---|---|---|---|---|",
+    ]
+    for key, e in r["rows"].items():
+        task, name = key.split("|", 1)
+        out.append(f"| {task} | {name} | {pct(e['success'])} | {e['mean_env_steps']:.0f} | {e['blocked']} |")
+    out += ["", "Verifiers trained for it (features, seed 0, shipped config):", ""]
+    for world, v in r["verifiers"].items():
+        out.append(
+            f"- {world}: {v['train_samples']} train / {v['eval_samples']} held-out calls, held-out accuracy {pct(v['eval_accuracy'])}, "
+            f"{v['parameters']} parameters, {v['train_s']} s"
+        )
+    return out
+
+
 def main() -> None:
     lines: list[str] = []
     for name, fn in (
@@ -219,6 +239,7 @@ def main() -> None:
         ("agentic_budgets.json", budgets),
         ("agentic_vision.json", vision),
         ("agentic_sequence.json", sequence),
+        ("agentic_learned_layer.json", learned_layer),
     ):
         if (RESULTS / name).is_file():
             lines += [*fn(RESULTS / name), ""]
