@@ -224,7 +224,7 @@ def learned_layer(path: Path) -> list[str]:
     for world, v in r["verifiers"].items():
         out.append(
             f"- {world}: {v['train_samples']} train / {v['eval_samples']} held-out calls, held-out accuracy {pct(v['eval_accuracy'])}, "
-            f"{v['parameters']} parameters, {v['train_s']} s"
+            f"{v['parameters']} parameters"
         )
     return out
 
