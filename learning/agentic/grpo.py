@@ -11,6 +11,12 @@ the scheduler's own decisions only (``own`` masks the rest; every episode weighs
 initial SFT model. Only the scheduler's weights change: actor and verifier are whatever the rollout config names,
 and are frozen. Closed-loop success and the invalid-decision rate on evaluation seeds (100000+) are logged every
 ``eval_every`` iterations (``curve.json``, TensorBoard); checkpoints as for SFT.
+
+Resumable: after every iteration the checkpoint dir gets the weights and ``train_state.pt`` (weights, optimizer,
+iteration, rollout count, curve and per-iteration history; loaded with ``weights_only=True``). A rerun into the same
+``out`` (``learner.resume``, true by default) continues after the last finished iteration; rollout samplers are
+seeded from (seed, iteration, group, rollout), so a killed and resumed run gives the weights of an uninterrupted one.
+The rerun must have the same init and GRPO settings (``iterations`` and ``eval_every`` may grow).
 """
 
 from __future__ import annotations
@@ -34,13 +40,18 @@ EPS = 1e-6
 class Batch:
     """Decisions of a set of rollouts: inputs, admissible masks, chosen labels, their old log-probs, advantages, ownership."""
 
-    x: np.ndarray  # (N, F) float32
+    x: np.ndarray  # (N, F) float32 features, or (N, T) int64 tokens
     mask: np.ndarray  # (N, L) bool
     action: np.ndarray  # (N,) int64
     old_logp: np.ndarray  # (N,) float32
     adv: np.ndarray  # (N,) float32
     own: np.ndarray  # (N,) bool: the scheduler's own decision (the only rows the loss sees)
     weight: np.ndarray | None = None  # (N,) per-row weight (1 / the episode's decisions: every episode counts once)
+
+
+def _rows(x: np.ndarray) -> np.ndarray:
+    """Model inputs as the net takes them: float32 feature rows, or int64 token rows (the sequence scheduler)."""
+    return x.astype(np.int64) if np.issubdtype(x.dtype, np.integer) else x.astype(np.float32)
 
 
 def group_advantages(returns: np.ndarray, groups: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -244,8 +255,25 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     bap = float(g.get("blocked_advantage", 1.0))
     tb = SummaryWriter(str(out / "tb"))
     curve: list[dict[str, Any]] = []
+    history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    episodes = 0
+    episodes, start = 0, 0
+    identity = json.dumps({"init": str(init), "seed": seed, "grpo": {k: v for k, v in g.items() if k not in ("iterations", "eval_every")}})
+    state = ck.load_train_state(out / "checkpoint") if learner.get("resume", True) else None
+    if state is not None:
+        if str(state.get("identity")) != identity:
+            rollouts.close()
+            raise ConfigError(
+                str(out / "checkpoint" / ck.STATE),
+                "the run dir holds a GRPO run with another init, seed or settings",
+                hint="use a new out dir, or learner.resume=false",
+            )
+        net.load_state_dict(state["net"])
+        opt.load_state_dict(state["optimizer"])
+        start, episodes = int(state["iteration"]), int(state["episodes"])
+        curve, history = json.loads(str(state["curve"])), json.loads(str(state["history"]))
+        t0 -= float(state["wall_s"])
+        log(f"resumed after iteration {start} ({episodes} rollout episodes) from {out / 'checkpoint'}")
 
     def log_eval(it: int) -> dict[str, Any]:
         net.eval()
@@ -264,24 +292,33 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
         log(f"iteration {it}: {row}")
         return row
 
-    history: list[dict[str, Any]] = []
-
     def write_rollouts() -> None:
         tmp = out / "rollouts.json.tmp"
         tmp.write_text(json.dumps(history, indent=2) + "\n", encoding="utf-8")
         os.replace(tmp, out / "rollouts.json")
 
-    def save() -> None:
+    def save(it: int) -> None:
         tensors_out = {f"net.{k}": v for k, v in net.state_dict().items()}
         ck.save(
             out / "checkpoint",
             tensors_out,
-            {**config, "algo": "grpo", "init": str(init), "iterations": len(curve) and curve[-1]["iteration"], "grpo": g},
+            {**config, "algo": "grpo", "init": str(init), "iterations": it, "evaluated": len(curve) and curve[-1]["iteration"], "grpo": g},
+            {
+                "net": net.state_dict(),
+                "optimizer": opt.state_dict(),
+                "identity": identity,
+                "iteration": it,
+                "episodes": episodes,
+                "curve": json.dumps(curve),
+                "history": json.dumps(history),
+                "wall_s": time.perf_counter() - t0,
+            },
         )
 
     try:
-        log_eval(0)
-        for it in range(1, iters + 1):
+        if not curve:
+            log_eval(0)
+        for it in range(start + 1, iters + 1):
             cond = [seeds[((it - 1) * G + j) % len(seeds)] for j in range(G)]
             rows: list[tuple[Any, int]] = []
             blocked_rows: list[bool] = []
@@ -306,7 +343,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
             n_rows = np.bincount([e for _, e in rows], minlength=len(returns)).clip(min=1)
             adv_ep = group_advantages(np.asarray(returns), np.asarray(groups), np.asarray(valid, dtype=bool))
             batch = Batch(
-                x=np.stack([p.x for p, _ in rows]).astype(np.float32),
+                x=_rows(np.stack([p.x for p, _ in rows])),
                 mask=np.stack([p.mask for p, _ in rows]),
                 action=np.array([p.action for p, _ in rows], dtype=np.int64),
                 old_logp=np.array([p.logp for p, _ in rows], dtype=np.float32),
@@ -342,7 +379,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
             )
             if it % int(g.get("eval_every", 5)) == 0 or it == iters:
                 log_eval(it)
-                save()
+            save(it)
     finally:
         tb.close()
         rollouts.close()
