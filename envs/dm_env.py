@@ -104,6 +104,8 @@ class ManipulationEnv:
         self._readers: list[tuple[str, Any]] = []
         self._initial: dict[str, Body] = {}
         self._latched: set[tuple[str, str, str]] = set()
+        #: The colour a region is drawn in (what a camera sees of the pad; a memory cue is matched against it).
+        self._region_rgb = {n: np.array(r.rgba[:3], dtype=float) for n, r in spec.scene.regions.items()} if spec.scene else {}
 
     @property
     def steps(self) -> int:
@@ -186,8 +188,8 @@ class ManipulationEnv:
         """The sensors read from the physics *now* (a push between steps shows), plus region poses and images,
         stamped with the env step.
 
-        Region poses (``green_zone/center``, ``green_zone/half``) come with the features; regions have no
-        sensors of their own. With ``prop_features`` off (the default for ``vision=True``) the observation holds
+        Region poses (``green_zone/center``, ``green_zone/half``) and the colour a pad is drawn in
+        (``green_zone/rgb``) come with the features; regions have no sensors of their own. With ``prop_features`` off (the default for ``vision=True``) the observation holds
         no object or region pose at all: proprioception and camera images only.
         """
         obs = {key: np.array(read(), dtype=float) for key, read in self._readers}
@@ -195,6 +197,8 @@ class ManipulationEnv:
             for name, region in self._binding.regions(self.physics).items():
                 obs[f"{name}/center"] = np.array(region.center, dtype=float)
                 obs[f"{name}/half"] = np.array(region.half, dtype=float)
+                if name in self._region_rgb:
+                    obs[f"{name}/rgb"] = self._region_rgb[name].copy()
         if self.vision:
             for camera in self.cameras:
                 obs[camera] = self.physics.render(self.image_size, self.image_size, camera_id=camera)

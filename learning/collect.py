@@ -89,6 +89,7 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
                     "infra_failures": row["infra_failures"],
                     "blocked": row["blocked"],
                     "action_spec": _spec(c.env.action_spec),
+                    "entity_kinds": dict(c.env.entities()),  # the task's names and kinds (which are remembered)
                 }
                 recorder.episode.save(recording_path(out, i), meta)
                 rows[i] = row

@@ -4,8 +4,8 @@
 fields but the privileged ``world``) with the chunk it answered. :class:`RecordingEnv` wraps the env and keeps
 one *frame* per executed control step: the observation before the action and the action. A frame's
 request fields are those of the request whose chunk it executes; the first frame of a chunk holds that very
-request's observation, the others the sensors read just before their step. Nothing is re-derived from
-privileged state.
+request's observation, the others the sensors read just before their step (plus the request's readings the
+sensors lack: what the loop remembered). Nothing is re-derived from privileged state.
 """
 
 from __future__ import annotations
@@ -141,7 +141,11 @@ class RecordingEnv:
             self.inner.step(action)
             return
         r = len(ep.requests) - 1
-        obs = ep.request_obs[r] if ep._fresh else {k: np.array(v, copy=True) for k, v in _data(self.inner.observe()).items()}
+        if ep._fresh:
+            obs = ep.request_obs[r]
+        else:  # the sensors now, plus what the loop added to the request (its memory: constant within a chunk)
+            obs = {k: np.array(v, copy=True) for k, v in _data(self.inner.observe()).items()}
+            obs.update({k: v for k, v in ep.request_obs[r].items() if k not in obs})
         ep._fresh = False
         ep.frame_obs.append(obs)
         ep.frame_actions.append(np.array(action, dtype=np.float32))

@@ -14,6 +14,7 @@ import numpy as np
 from engine.types import Subgoal
 from policies import geometry as geo
 from policies.grasping import GAP_PER_CLOSURE, OPEN_GAP, grasp_pose, rotation_error
+from policies.tolerances import DEFAULT, Tolerances
 
 #: Failure codes the oracle reports (routes to ``recover``).
 OBJECT_DROPPED = "object_dropped"
@@ -22,11 +23,11 @@ MISPLACED = "misplaced"
 NO_PROGRESS = "no_progress"
 FAILURES = (OBJECT_DROPPED, GRASP_FAILED, MISPLACED, NO_PROGRESS)
 
-#: Tolerances (m, rad) — the expert converges to ~2 mm, so these leave margin without passing sloppy poses.
-XY_TOL, Z_TOL, YAW_TOL, HOVER_YAW_TOL = 0.012, 0.015, 0.15, 0.3
-FINE_XY, FINE_Z = 0.008, 0.008
-REST_SPEED = 0.05
-SETTLED_FINGERS = 0.6
+#: Default tolerances (m, rad; :class:`policies.tolerances.Tolerances`): the oracle's are config.
+XY_TOL, Z_TOL, YAW_TOL, HOVER_YAW_TOL = DEFAULT.xy, DEFAULT.z, DEFAULT.yaw, DEFAULT.hover_yaw
+FINE_XY, FINE_Z = DEFAULT.fine_xy, DEFAULT.fine_z
+REST_SPEED = DEFAULT.rest_speed
+SETTLED_FINGERS = DEFAULT.settled_fingers
 OPEN_CLOSURE = 0.4
 #: Verbs during which the object must stay in the hand.
 
@@ -35,31 +36,31 @@ def _near_xy(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
     return bool(np.linalg.norm(np.asarray(a)[:2] - np.asarray(b)[:2]) <= tol)
 
 
-def at_hover(world, obj: str) -> bool:
+def at_hover(world, obj: str, tol: Tolerances = DEFAULT) -> bool:
     """The pinch is at the hover pose over ``obj``: aligned, fingers pre-shaped."""
     pose = grasp_pose(world, obj)
     return (
         pose.feasible
-        and _near_xy(world.pinch_pos, pose.hover, XY_TOL)
-        and abs(world.pinch_pos[2] - pose.hover[2]) <= Z_TOL
-        and rotation_error(world.pinch_rmat, pose.rot) <= HOVER_YAW_TOL
+        and _near_xy(world.pinch_pos, pose.hover, tol.xy)
+        and abs(world.pinch_pos[2] - pose.hover[2]) <= tol.z
+        and rotation_error(world.pinch_rmat, pose.rot) <= tol.hover_yaw
         and bool(np.all(world.finger_qpos <= 0.15 + 1.2 * np.array(pose.closures) + 0.2))
     )
 
 
-def at_grasp(world, obj: str) -> bool:
+def at_grasp(world, obj: str, tol: Tolerances = DEFAULT) -> bool:
     """The pinch is at the grasp pose of ``obj``."""
     pose = grasp_pose(world, obj)
     return (
-        _near_xy(world.pinch_pos, pose.pos, FINE_XY)
-        and abs(world.pinch_pos[2] - pose.pos[2]) <= FINE_Z
-        and rotation_error(world.pinch_rmat, pose.rot) <= YAW_TOL
+        _near_xy(world.pinch_pos, pose.pos, tol.fine_xy)
+        and abs(world.pinch_pos[2] - pose.pos[2]) <= tol.fine_z
+        and rotation_error(world.pinch_rmat, pose.rot) <= tol.yaw
     )
 
 
-def grasped(world, obj: str) -> bool:
+def grasped(world, obj: str, tol: Tolerances = DEFAULT) -> bool:
     """``obj`` is pinched and the fingers have stopped closing."""
-    return world.held == obj and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS
+    return world.held == obj and float(np.max(np.abs(world.finger_qvel))) <= tol.settled_fingers
 
 
 def lifted(world, obj: str, params: geo.Params) -> bool:
@@ -73,7 +74,7 @@ def above(world, obj: str, target: str, params: geo.Params) -> bool:
     body = world.objects[obj]
     return (
         world.held == obj
-        and _near_xy(body.pos, geo.target_xy(world, target), FINE_XY)
+        and _near_xy(body.pos, geo.target_xy(world, target), params.tol.fine_xy)
         and body.bottom >= geo.support_height(world, target) + geo.DROP_GAP + 0.02
     )
 
@@ -92,18 +93,19 @@ def lowered(world, obj: str, target: str, params: geo.Params | None = None) -> b
     if params is not None and params.press_depth:
         goal = goal - [0.0, 0.0, geo.DROP_GAP - 0.001]
         return world.held == obj and _near_xy(body.pos, goal, 0.002) and abs(body.pos[2] - goal[2]) <= 0.002
-    return world.held == obj and _near_xy(body.pos, goal, FINE_XY) and abs(body.pos[2] - goal[2]) <= FINE_Z
+    tol = params.tol if params is not None else DEFAULT
+    return world.held == obj and _near_xy(body.pos, goal, tol.fine_xy) and abs(body.pos[2] - goal[2]) <= tol.fine_z
 
 
-def resting(world, obj: str) -> bool:
+def resting(world, obj: str, tol: Tolerances = DEFAULT) -> bool:
     """``obj`` is out of the hand, untouched and still."""
-    return world.held != obj and world.touching.get(obj, 0) == 0 and float(np.linalg.norm(world.objects[obj].vel)) <= REST_SPEED
+    return world.held != obj and world.touching.get(obj, 0) == 0 and float(np.linalg.norm(world.objects[obj].vel)) <= tol.rest_speed
 
 
-def let_go(world, obj: str) -> bool:
+def let_go(world, obj: str, tol: Tolerances = DEFAULT) -> bool:
     """``obj`` rests on its own and the fingers have opened well past its width."""
     contact = (OPEN_GAP - world.objects[obj].grasp_half) / GAP_PER_CLOSURE
-    return resting(world, obj) and world.closure <= min(contact, 1.0) - 0.2
+    return resting(world, obj, tol) and world.closure <= min(contact, 1.0) - 0.2
 
 
 def placed(world, obj: str, target: str) -> bool:
@@ -119,7 +121,7 @@ def placed(world, obj: str, target: str) -> bool:
 
 def retreated(world, params: geo.Params) -> bool:
     """The hand is open, touches nothing and is up at retreat height."""
-    return world.pinch_pos[2] >= retreat_height(world, params) - Z_TOL and not any(world.touching.values())
+    return world.pinch_pos[2] >= retreat_height(world, params) - params.tol.z and not any(world.touching.values())
 
 
 def retreat_height(world, params: geo.Params) -> float:
@@ -145,15 +147,15 @@ def return_place(world, obj: str) -> str:
 
 
 def done_approach(w, s, p, plan, i) -> bool:
-    return at_hover(w, s.object)
+    return at_hover(w, s.object, p.tol)
 
 
 def done_descend(w, s, p, plan, i) -> bool:
-    return at_grasp(w, s.object)
+    return at_grasp(w, s.object, p.tol)
 
 
 def done_grasp(w, s, p, plan, i) -> bool:
-    return grasped(w, s.object)
+    return grasped(w, s.object, p.tol)
 
 
 def done_lift(w, s, p, plan, i) -> bool:
@@ -173,7 +175,7 @@ def done_press(w, s, p, plan, i) -> bool:
 
 
 def done_release(w, s, p, plan, i) -> bool:
-    return let_go(w, s.object)
+    return let_go(w, s.object, p.tol)
 
 
 def done_retreat(w, s, p, plan, i) -> bool:
@@ -185,11 +187,11 @@ def done_reach(w, s, p, plan, i) -> bool:
 
 
 def done_place(w, s, p, plan, i) -> bool:
-    return resting(w, s.object) and placed(w, s.object, s.target)
+    return resting(w, s.object, p.tol) and placed(w, s.object, s.target)
 
 
 def done_return(w, s, p, plan, i) -> bool:
-    return resting(w, s.object) and placed(w, s.object, return_place(w, s.object))
+    return resting(w, s.object, p.tol) and placed(w, s.object, return_place(w, s.object))
 
 
 def holds(verb: str) -> bool:
@@ -206,7 +208,7 @@ def is_done(world, subgoal: Subgoal, params: geo.Params, plan: Sequence[Subgoal]
     return bool(PLAN_VERBS.entry(subgoal.verb).meta["done"](world, subgoal, params, plan, index))
 
 
-def failure(world, subgoal: Subgoal, plan: Sequence[Subgoal] = (), index: int = 0) -> str | None:
+def failure(world, subgoal: Subgoal, plan: Sequence[Subgoal] = (), index: int = 0, tol: Tolerances = DEFAULT) -> str | None:
     """A failure code when the active subgoal cannot succeed by continuing, else ``None``."""
     obj = subgoal.object
     if holds(subgoal.verb) and world.held != obj:
@@ -215,10 +217,10 @@ def failure(world, subgoal: Subgoal, plan: Sequence[Subgoal] = (), index: int = 
         subgoal.verb == "grasp"
         and world.held != obj
         and world.closure >= 0.85
-        and float(np.max(np.abs(world.finger_qvel))) <= SETTLED_FINGERS
+        and float(np.max(np.abs(world.finger_qvel))) <= tol.settled_fingers
     ):
         return GRASP_FAILED
-    if subgoal.verb == "release" and let_go(world, obj):
+    if subgoal.verb == "release" and let_go(world, obj, tol):
         target = geo.subgoal_target(plan, index, obj)
         if target is not None and not placed(world, obj, target):
             return MISPLACED

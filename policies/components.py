@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveInt
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
 from engine.registry import ACTORS, PLANNERS, VERIFIERS
 from policies.planners import TemplatePlanner
 from policies.schedule import ScheduleVerifier
+from policies.tolerances import DEFAULT as TOL
 
 
 class _Params(BaseModel):
@@ -25,11 +26,25 @@ class ExpertParams(_Params):
     horizon: PositiveInt = Field(16, description="actions per chunk")
 
 
+class ToleranceParams(_Params):
+    """The oracle's completion tolerances (defaults: the scripted expert's, ``policies.tolerances``)."""
+
+    xy: PositiveFloat = Field(TOL.xy, description="pinch to hover pose, horizontally, for approach (m)")
+    z: PositiveFloat = Field(TOL.z, description="pinch to hover pose vertically (approach) and to retreat height (m)")
+    yaw: PositiveFloat = Field(TOL.yaw, description="hand to grasp orientation for descend (rad)")
+    hover_yaw: PositiveFloat = Field(TOL.hover_yaw, description="hand to grasp orientation at the hover pose, for approach (rad)")
+    fine_xy: PositiveFloat = Field(TOL.fine_xy, description="pinch to grasp pose (descend); object over its target (carry, lower) (m)")
+    fine_z: PositiveFloat = Field(TOL.fine_z, description="pinch to grasp height (descend); object at resting height (lower) (m)")
+    rest_speed: PositiveFloat = Field(TOL.rest_speed, description="an object slower than this rests, for release and place (m/s)")
+    settled_fingers: PositiveFloat = Field(TOL.settled_fingers, description="fingers slower than this have stopped closing, for grasp (rad/s)")
+
+
 class OracleParams(_Params):
     """The oracle verifier's settings."""
 
     max_chunks: PositiveInt = Field(12, description="chunks on one subgoal before it reports no progress")
     patience: PositiveInt = Field(4, description="chunks in a row without getting 5 mm closer to the target before no_progress")
+    tolerances: ToleranceParams = Field(default_factory=ToleranceParams, description="completion tolerances (calibrate per actor)")
 
 
 class ScheduleParams(_Params):
@@ -67,7 +82,7 @@ def make_oracle(params: OracleParams, env: Any) -> Any:
         return env.make_oracle(max_chunks=params.max_chunks)
     from policies.oracle import OracleVerifier
 
-    return OracleVerifier(env, max_chunks=params.max_chunks, patience=params.patience)
+    return OracleVerifier(env, max_chunks=params.max_chunks, patience=params.patience, tolerances=params.tolerances.model_dump())
 
 
 @VERIFIERS.register("schedule", params=ScheduleParams, routes=("advance", "continue", "finish"))

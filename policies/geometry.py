@@ -13,6 +13,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from policies.tolerances import DEFAULT, Tolerances
+
 T = TypeVar("T")
 
 #: Gap left under an object lowered onto its support before the fingers open (m).
@@ -21,13 +23,14 @@ DROP_GAP = 0.006
 
 @dataclass(frozen=True)
 class Params:
-    """Task-specific heights (from ``TaskSpec.expert``)."""
+    """Task-specific heights (from ``TaskSpec.expert``) and the completion checks' tolerances."""
 
     lift_height: float = 0.10
     carry_clearance: float = 0.05
     retreat_height: float = 0.15
     align_yaw: bool = False
     press_depth: float = 0.0
+    tol: Tolerances = DEFAULT
 
 
 def wrap(angle: float) -> float:

@@ -10,6 +10,8 @@ closer, ``unreachable`` when the target is out of the arm's reach, both with dis
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,7 @@ from engine.types import Verdict, VerifyRequest
 from policies import checks
 from policies import geometry as geo
 from policies.progress import UNREACHABLE, ProgressMeter
+from policies.tolerances import Tolerances
 
 FAILURES = (*checks.FAILURES, UNREACHABLE)
 
@@ -26,15 +29,27 @@ class OracleVerifier:
     """``engine.runtime.components.Verifier`` reading privileged state.
 
     ``env`` supplies the world when a request carries none and the task's expert heights; a subgoal gets
-    ``max_chunks`` chunks before the verdict becomes ``recover`` / ``no_progress``.
+    ``max_chunks`` chunks before the verdict becomes ``recover`` / ``no_progress``. ``tolerances`` (the
+    ``verifier.tolerances`` config) replaces the checks' defaults (:class:`policies.tolerances.Tolerances`).
     """
 
     needs_world = True
 
-    def __init__(self, env: Any = None, *, params: geo.Params | None = None, max_chunks: int = 12, patience: int = 4) -> None:
+    def __init__(
+        self,
+        env: Any = None,
+        *,
+        params: geo.Params | None = None,
+        max_chunks: int = 12,
+        patience: int = 4,
+        tolerances: Tolerances | Mapping[str, float] | None = None,
+    ) -> None:
         self.env = env
         if params is None:
             params = geo.Params(**env.spec.expert.model_dump()) if env is not None else geo.Params()
+        if tolerances is not None:
+            tol = tolerances if isinstance(tolerances, Tolerances) else Tolerances(**dict(tolerances))
+            params = dataclasses.replace(params, tol=tol)
         self.params = params
         self.max_chunks = int(max_chunks)
         self.progress = ProgressMeter(patience=patience, reach=_reach(env))
@@ -49,7 +64,7 @@ class OracleVerifier:
         world = request.world if request.world is not None else self.env.world()
         subgoal, plan, index = request.subgoal, tuple(request.plan), request.subgoal_index
         evidence = _evidence(world, subgoal)
-        code = checks.failure(world, subgoal, plan, index)
+        code = checks.failure(world, subgoal, plan, index, self.params.tol)
         if code is not None:
             return Verdict(route="recover", failure=code, evidence=evidence)
         if checks.is_done(world, subgoal, self.params, plan, index):

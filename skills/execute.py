@@ -20,6 +20,7 @@ class Conditioning(str, Enum):
 
 from engine.runtime.skill_context import SkillContext
 from engine.types import ActiveSubgoal, Observation, Subgoal
+from skills.memory import memory_readings
 
 
 class ExecuteParams(BaseModel):
@@ -34,18 +35,24 @@ class ExecuteParams(BaseModel):
 
 @SKILLS.register("execute_chunk", params=ExecuteParams)
 def execute_chunk(ctx: SkillContext) -> None:
-    """One chunk for the active subgoal (or, with ``conditioning: task``, for the whole instruction)."""
+    """One chunk for the active subgoal (or, with ``conditioning: task``, for the whole instruction).
+
+    The request's observation is the latest one plus what the loop remembers (``world_state.memory``, when the
+    contract reads ``world_state``): a remembered place reads like a region (``box_start/center``, ``/half``).
+    """
     if ctx.actor is None:
         raise InfraFailure("actor_unavailable", "no actor is configured")
     active: ActiveSubgoal = ctx.read("subgoal")
     obs: Observation = ctx.read("observation")
     plan = ctx.read("plan")
+    world_state = ctx.read("world_state") if "world_state" in ctx.skill.readable else None
+    observation = {**obs.data, **memory_readings((world_state or {}).get("memory"), obs.data)}
     horizon = int(ctx.params["horizon"] or getattr(ctx.actor, "horizon", 16))
     whole_task = ctx.params["conditioning"] == Conditioning.task  # the actor is not told which subgoal is active
     request = ctx.request(
         instruction=ctx.instruction,
         subgoal=None if whole_task else active.subgoal,
-        observation=obs.data,
+        observation=observation,
         horizon=horizon,
         world=ctx.env.world() if getattr(ctx.actor, "needs_world", False) else None,
         plan=tuple(plan.subgoals) if plan is not None else (),
@@ -53,7 +60,7 @@ def execute_chunk(ctx: SkillContext) -> None:
         chunks_on_subgoal=0 if whole_task else ctx.chunks_on_subgoal,
         action_spec=ctx.env.action_spec,
         task=ctx.env.task_name,
-        entities=entity_keys(obs.data, plan.subgoals if plan is not None else (active.subgoal,)),
+        entities=entity_keys(observation, plan.subgoals if plan is not None else (active.subgoal,)),
     )
     reply = ctx.actor.act(request)
     ctx.write("execution_report", ctx.act(reply, request))

@@ -11,6 +11,7 @@ from engine.errors import SkillFailure
 from engine.registry import SKILLS
 from engine.runtime.skill_context import SkillContext
 from engine.types import Observation, Subgoal
+from skills.memory import MemoryParams, remember
 
 
 class UnboundParams(BaseModel):
@@ -49,9 +50,10 @@ def ground_objects(ctx: SkillContext) -> None:
     ctx.write("grounding", names)
 
 
-@SKILLS.register("update_world_state")
+@SKILLS.register("update_world_state", params=MemoryParams)
 def update_world_state(ctx: SkillContext) -> None:
-    """Summarize the grounded entities' observed features; remember what was first seen (for memory tasks)."""
+    """Summarize the grounded entities' observed features; remember what was first seen and what names no
+    sensor reports stand for (a cue's zone, an object's start place: :mod:`skills.memory`)."""
     obs: Observation = ctx.read("observation")
     grounding: dict[str, dict[str, Any]] = ctx.read("grounding")
     previous: dict[str, Any] | None = ctx.read("world_state")
@@ -60,7 +62,8 @@ def update_world_state(ctx: SkillContext) -> None:
     for name, feats in now.items():
         if feats and name not in first:
             first[name] = feats
-    ctx.write("world_state", {"step": obs.step, "entities": now, "first_seen": first})
+    memory = remember(previous.get("memory") if previous else None, obs.features, grounding, first, ctx.params, obs.step)
+    ctx.write("world_state", {"step": obs.step, "entities": now, "first_seen": first, "memory": memory})
 
 
 def _features_of(obs: Observation, name: str) -> dict[str, np.ndarray]:

@@ -31,7 +31,7 @@ skills:
   execute_chunk:
     fn: execute_chunk
     reads: [subgoal, observation, readiness]
-    optional: [plan]
+    optional: [plan, world_state]
     writes: [action_chunk, execution_report]
     requires: [{readiness_passed: {}}]
     chunk: {max_horizon: 32}

@@ -63,7 +63,7 @@ skills:
     fn: execute_chunk
     doc: one bounded chunk from the actor, validated by R_act before the simulator sees it
     reads: [subgoal, observation, readiness]
-    optional: [plan]
+    optional: [plan, world_state]   # world_state: what the loop remembers (a cue's zone, a start place) reaches the actor
     writes: [action_chunk, execution_report]
     requires: [{readiness_passed: {}}]
     chunk: {max_horizon: 32}
