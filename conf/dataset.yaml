@@ -3,6 +3,7 @@ runs: []             # run or sweep dirs (positional arguments land here)
 out: null            # the dataset directory
 fps: 25              # control rate of the dm_control manipulation tasks (0.04 s a step)
 language: false      # lerobot's language_persistent column (subtask + plan rows); lerobot 0.4.x cannot read it
+memory: true         # with language: memory rows on memory tasks (what the loop remembered: a cue's zone, a start place)
 codec: libx264       # camera videos: libx264 | mpeg4 | libsvtav1
 data_file_mb: 100    # roll data/*.parquet files over at this size
 progress: null       # rich progress bars; false: none

@@ -3,7 +3,9 @@
 A RUN_DIR may be a sweep dir: every ``recordings/`` folder below it is read. Episodes keep their outcome
 (``success``, ``recovered``, ``recoveries``, ``seed``, ``task_name`` in the episodes table), failed ones included,
 so users filter. ``language=true`` adds lerobot's ``language_persistent`` column (rows of style ``subtask`` and
-``plan`` with the time each became active); lerobot 0.4.x refuses that dtype, so it is off by default. Videos are
+``plan`` with the time each became active, and on memory tasks ``memory`` rows: what the loop remembered, from
+when the actor was first given it; ``memory=false`` leaves those out); lerobot 0.4.x refuses that dtype, so it is
+off by default. Videos are
 the slow part: a rerun after a kill keeps the ones already encoded. Progress is shown with rich.
 """
 
@@ -27,6 +29,7 @@ from engine import ConfigError
 from engine.app.cli import CONFIG
 from learning import lerobot as lr
 from learning.record import load_recording
+from skills.memory import MEMORY_KINDS
 
 BUILD_CONFIG = {**CONFIG, "config_name": "dataset"}
 
@@ -54,7 +57,7 @@ def _load(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         ) from None
 
 
-def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
+def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = True) -> lr.Episode:
     """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered)."""
     meta, arrays = _load(path)
     requests = meta.get("requests")
@@ -115,9 +118,43 @@ def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
                 rows.append(
                     {"role": "assistant", "content": tasks[t], "style": "subtask", "timestamp": t / fps, "camera": None, "tool_calls": None}
                 )
+        if memory:
+            rows.extend(memory_rows(columns, meta.get("entity_kinds", {}), fps))
+        rows.sort(key=lambda r: r["timestamp"])
     info = {k: v for k, v in meta.items() if k != "requests"}
     info["source"] = str(path)
     return lr.Episode(columns=columns, images=images, meta=info, tasks=tasks, strings=strings, language=rows)
+
+
+def memory_rows(columns: dict[str, np.ndarray], kinds: dict[str, str], fps: int) -> list[dict[str, Any]]:
+    """``memory`` rows: what the loop remembered for the task's remembered names (kinds ``alias`` and ``place``),
+    read from the readings the actor was given; a row whenever that memory first appears or changes."""
+    names = sorted(n for n, k in kinds.items() if k in MEMORY_KINDS and lr.FEATURE_PREFIX + f"{n}/center" in columns)
+    if not names:
+        return []
+    centers = {n: columns[lr.FEATURE_PREFIX + f"{n}/center"] for n in names}
+    regions = {
+        k[len(lr.FEATURE_PREFIX) : -len("/center")]: v
+        for k, v in columns.items()
+        if k.startswith(lr.FEATURE_PREFIX) and k.endswith("/center") and k[len(lr.FEATURE_PREFIX) : -len("/center")] not in names
+    }
+    rows, last = [], None
+    for t in range(len(next(iter(centers.values())))):
+        text = "; ".join(_remembered(n, centers[n][t], kinds[n], {r: c[t] for r, c in regions.items()}) for n in names)
+        if text != last:
+            rows.append({"role": "assistant", "content": text, "style": "memory", "timestamp": t / fps, "camera": None, "tool_calls": None})
+            last = text
+    return rows
+
+
+def _remembered(name: str, center: np.ndarray, kind: str, regions: dict[str, np.ndarray]) -> str:
+    """One remembered name as text: an alias names the region it stands for, a place its position."""
+    where = "(" + ", ".join(f"{float(v):.3f}" for v in center) + ")"
+    if kind == "alias":
+        same = [r for r, c in regions.items() if np.allclose(c, center, atol=1e-4)]
+        if same:
+            return f"{name} is {same[0]} at {where}"
+    return f"{name} is at {where}"
 
 
 def build(
@@ -126,6 +163,7 @@ def build(
     *,
     fps: int = 25,
     language: bool = False,
+    memory: bool = True,
     codec: str = "libx264",
     data_file_mb: int = 100,
     progress: bool | None = None,
@@ -147,7 +185,7 @@ def build(
     with columns as bar:
         job = bar.add_task("read recordings", total=len(paths))
         for p in paths:
-            episodes.append(episode_from_recording(p, fps, language))
+            episodes.append(episode_from_recording(p, fps, language, memory))
             bar.advance(job)
     dims: dict[str, int] = {}
     for ep in episodes:
@@ -323,6 +361,7 @@ def build_app(cfg: DictConfig) -> None:
         c["out"],
         fps=int(c["fps"]),
         language=bool(c["language"]),
+        memory=bool(c.get("memory", True)),
         codec=str(c["codec"]),
         data_file_mb=int(c["data_file_mb"]),
         progress=c.get("progress"),
@@ -353,7 +392,7 @@ def main() -> None:
         return export_main(words[1:], flags)
     if not words or words[0] != "build":
         if "--help" in flags or "-h" in flags:
-            sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true] [fps=25] [codec=libx264]\n")
+            sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true [memory=false]] [fps=25] [codec=libx264]\n")
             sys.exit(0)
         die(EXIT_CONFIG, "esk: config error: dataset: expected a subcommand; usage: esk dataset build RUN_DIR... out=DIR")
     sys.argv = run_dir_argv(prog, flags, words[1:])
