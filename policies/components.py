@@ -36,7 +36,9 @@ class ToleranceParams(_Params):
     fine_xy: PositiveFloat = Field(TOL.fine_xy, description="pinch to grasp pose (descend); object over its target (carry, lower) (m)")
     fine_z: PositiveFloat = Field(TOL.fine_z, description="pinch to grasp height (descend); object at resting height (lower) (m)")
     rest_speed: PositiveFloat = Field(TOL.rest_speed, description="an object slower than this rests, for release and place (m/s)")
-    settled_fingers: PositiveFloat = Field(TOL.settled_fingers, description="fingers slower than this have stopped closing, for grasp (rad/s)")
+    settled_fingers: PositiveFloat = Field(
+        TOL.settled_fingers, description="fingers slower than this have stopped closing, for grasp (rad/s)"
+    )
 
 
 class OracleParams(_Params):
