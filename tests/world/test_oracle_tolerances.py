@@ -30,7 +30,7 @@ def test_the_config_defaults_are_the_experts_tolerances() -> None:
     ],
 )
 def test_a_bad_tolerance_is_one_line_naming_its_key_path(override: str, message: str) -> None:
-    code, out, err = esk("check", override)
+    code, _, err = esk("check", override)
     assert code == 2 and err.strip().startswith(message) and len(err.strip().splitlines()) == 1, err
     fixed = override.split("=")[0].replace("xyy", "xy") + "=0.02"
     assert esk("check", fixed)[0] == 0  # following the advice makes the error go away
