@@ -35,6 +35,18 @@ VARIANTS: dict[str, list[str]] = {
     "skip_on_budget": ["loop.skills.recover.params.strategies.budget_exhausted=skip"],
     "skip_on_budget_4": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=4"],
     "skip_on_budget_8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8"],
+    # half-length chunks (verified twice as often: a subgoal done mid-chunk wastes less time), same steps per subgoal
+    "skip8_h8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8", "actor.horizon=8"],
+    # skip_on_budget_4 with the oracle's tolerances widened (verifier.tolerances; the defaults fit the expert's ~2 mm)
+    "skip4_tol_wide": [
+        "loop.skills.recover.params.strategies.budget_exhausted=skip",
+        "loop.budgets.chunks_per_subgoal=4",
+        "verifier.tolerances.xy=0.018",
+        "verifier.tolerances.hover_yaw=0.4",
+        "verifier.tolerances.fine_xy=0.012",
+        "verifier.tolerances.fine_z=0.012",
+        "verifier.tolerances.yaw=0.25",
+    ],
     # the paper's four-way ablation (§5.5), each a config group; no_subtask takes --task-checkpoint (an actor
     # trained with learner.conditioning=task on the same data: the subgoal is neither shown nor learned)
     "full": ["ablation=full"],
