@@ -17,10 +17,12 @@ place as it sees any region, and nothing privileged.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
+
+if TYPE_CHECKING:  # numpy is imported where it is used: validating a loop config must stay light
+    import numpy as np
 
 #: Grounding kinds that are remembered rather than sensed.
 MEMORY_KINDS = ("alias", "place")
@@ -45,6 +47,8 @@ def remember(
     step: int,
 ) -> dict[str, Any]:
     """The memory after observation ``obs`` (at env step ``step``): what ``previous`` held, plus what is new."""
+    import numpy as np
+
     memory: dict[str, Any] = {"cue": None, "cue_step": None, "bound": {}}
     if previous:
         memory.update({k: previous[k] for k in ("cue", "cue_step") if k in previous})
@@ -63,6 +67,8 @@ def remember(
 
 def _alias(obs: Mapping[str, np.ndarray], cue: np.ndarray | None) -> dict[str, Any] | None:
     """The region drawn in the colour nearest the cue's (none before the cue was seen)."""
+    import numpy as np
+
     if cue is None:
         return None
     regions = [k[: -len("/rgb")] for k in obs if k.endswith("/rgb") and f"{k[: -len('/rgb')]}/center" in obs]
@@ -74,6 +80,8 @@ def _alias(obs: Mapping[str, np.ndarray], cue: np.ndarray | None) -> dict[str, A
 
 def _place(name: str, first_seen: Mapping[str, Mapping[str, np.ndarray]], params: Mapping[str, Any]) -> dict[str, Any] | None:
     """``<object>_start`` at the object's first observed position (none if it was never seen)."""
+    import numpy as np
+
     suffix = params["place_suffix"]
     obj = name[: -len(suffix)] if suffix and name.endswith(suffix) else None
     seen = first_seen.get(obj, {}) if obj else {}
@@ -84,6 +92,8 @@ def _place(name: str, first_seen: Mapping[str, Mapping[str, np.ndarray]], params
 
 def memory_readings(memory: Mapping[str, Any] | None, observation: Mapping[str, Any]) -> dict[str, np.ndarray]:
     """Readings for the remembered names, keyed like a region's; names the observation already has are left alone."""
+    import numpy as np
+
     out: dict[str, np.ndarray] = {}
     for name, bound in dict((memory or {}).get("bound", {})).items():
         if f"{name}/center" not in observation:
