@@ -17,7 +17,7 @@ from engine import ConfigError, InfraFailure
 
 
 class LearnedActor:
-    """``act(request) -> (H, D)`` from a features-actor checkpoint."""
+    """``act(request) -> (H, D)`` from a features-actor checkpoint (a vision checkpoint loads as a :class:`VisionActor`)."""
 
     needs_world = False
 
@@ -50,6 +50,10 @@ class LearnedActor:
                     hint="deploy it on the env it was trained on",
                 )
         torch.set_num_threads(int(threads))
+        if config.get("kind") == "vision":
+            from learning.vision_actor import VisionActor
+
+            return VisionActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
         net = ActorNet(
             config["feat_dim"],
             len(config["vocab"]),
@@ -59,14 +63,7 @@ class LearnedActor:
             layers=config["layers"],
             text_dim=config["text_dim"],
         )
-        try:
-            net.load_state_dict({k[len("net.") :]: v for k, v in tensors.items() if k.startswith("net.")})
-        except RuntimeError as e:
-            raise ConfigError(
-                str(Path(path) / ck.MODEL), f"weights: do not fit the model in config.json ({str(e).splitlines()[0][:100]})"
-            ) from None
-        net.eval()
-        norm = {k[len("norm.") :]: v.numpy() for k, v in tensors.items() if k.startswith("norm.")}
+        norm = load_weights(net, tensors, Path(path))
         return cls(net, config, norm, horizon)
 
     def available(self) -> bool:
@@ -104,11 +101,27 @@ class LearnedActor:
         x, sub, task = self.features(request)
         with torch.no_grad():
             y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
-        actions = y * self.norm["a_std"] + self.norm["a_mean"]
-        h = max(1, min(int(request.horizon or self.horizon), actions.shape[0]))
-        actions = actions[:h].astype(np.float64)
-        spec = request.action_spec
-        if spec is not None:
-            actions = np.clip(actions, spec.minimum, spec.maximum)
+        actions = to_chunk(y, self.norm, request, self.horizon)
         self.seconds.append(time.perf_counter() - t0)
         return actions
+
+
+def load_weights(net: Any, tensors: dict[str, Any], path: Path) -> dict[str, np.ndarray]:
+    """Put a checkpoint's ``net.*`` tensors into ``net`` (eval mode); return its ``norm.*`` arrays."""
+    from learning import checkpoint as ck
+
+    try:
+        net.load_state_dict({k[len("net.") :]: v for k, v in tensors.items() if k.startswith("net.")})
+    except RuntimeError as e:
+        raise ConfigError(str(path / ck.MODEL), f"weights: do not fit the model in config.json ({str(e).splitlines()[0][:100]})") from None
+    net.eval()
+    return {k[len("norm.") :]: v.numpy() for k, v in tensors.items() if k.startswith("norm.")}
+
+
+def to_chunk(y: np.ndarray, norm: dict[str, np.ndarray], request: Any, horizon: int) -> np.ndarray:
+    """De-normalize a predicted chunk, cut it to the request's horizon and clip it to the action bounds."""
+    actions = y * norm["a_std"] + norm["a_mean"]
+    h = max(1, min(int(request.horizon or horizon), actions.shape[0]))
+    actions = actions[:h].astype(np.float64)
+    spec = request.action_spec
+    return np.clip(actions, spec.minimum, spec.maximum) if spec is not None else actions

@@ -2,7 +2,8 @@
 
 A RUN_DIR may be a sweep dir: every ``recordings/`` folder below it is read. Episodes keep their outcome
 (``success``, ``recovered``, ``recoveries``, ``seed``, ``task_name`` in the episodes table), failed ones included,
-so users filter. ``language=true`` adds lerobot's ``language_persistent`` column (rows of style ``subtask`` and
+so users filter. A vision run's true object poses become ``privileged.<object>/…`` columns: training targets
+(the vision actor's auxiliary loss), outside ``observation.*`` and never part of a sample's request. ``language=true`` adds lerobot's ``language_persistent`` column (rows of style ``subtask`` and
 ``plan`` with the time each became active); lerobot 0.4.x refuses that dtype, so it is off by default. Videos are
 the slow part: a rerun after a kill keeps the ones already encoded. Progress is shown with rich.
 """
@@ -77,6 +78,9 @@ def episode_from_recording(path: Path, fps: int, language: bool) -> lr.Episode:
             images[lr.IMAGE_PREFIX + name] = value
         else:
             columns[lr.FEATURE_PREFIX + name] = value.reshape(n, -1).astype(np.float32)
+    for key, value in arrays.items():  # true object poses of a vision run: training targets, not request fields
+        if key.startswith("frame/privileged/"):
+            columns[lr.PRIVILEGED_PREFIX + key[len("frame/privileged/") :]] = value.reshape(n, -1).astype(np.float32)
     req = [requests[i] for i in which]
     segment = np.zeros(n, dtype=np.int64)
     for t in range(1, n):
@@ -181,7 +185,12 @@ def build(
             np.concatenate([ep.columns[k] for k in state_keys], axis=1) if state_keys else np.zeros((ep.length, 0), np.float32)
         )
     dims["observation.state"] = sum(dims[k] for k in state_keys)
-    float_keys = ["observation.state", *sorted(k for k in dims if k.startswith(lr.FEATURE_PREFIX)), "action"]
+    float_keys = [
+        "observation.state",
+        *sorted(k for k in dims if k.startswith(lr.FEATURE_PREFIX)),
+        *sorted(k for k in dims if k.startswith(lr.PRIVILEGED_PREFIX)),
+        "action",
+    ]
     names = {
         "observation.state": [f"{k[len(lr.FEATURE_PREFIX) :]}[{i}]" for k in state_keys for i in range(dims[k])],
         "action": list((action_spec or {}).get("names") or [f"a{i}" for i in range(dims.get("action", 0))]),

@@ -23,7 +23,6 @@ from engine import ConfigError
 MODEL = "model.safetensors"
 CONFIG = "config.json"
 STATE = "train_state.pt"
-_PICKLE_MAGIC = (b"\x80", b"PK\x03\x04")  # a pickle protocol byte, or torch.save's zip container
 
 
 def _sha(path: Path) -> str:
@@ -32,6 +31,16 @@ def _sha(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def _is_pickle(path: Path) -> bool:
+    """A pickle or torch.save zip, told from safetensors (8-byte header length, then a JSON header: ``{``), whose
+    first byte may be 0x80 too (a header of 128 + 256·k bytes)."""
+    with path.open("rb") as f:
+        head = f.read(9)
+    if len(head) == 9 and head[8:9] == b"{" and int.from_bytes(head[:8], "little") < (1 << 27):
+        return False
+    return head[:1] == b"\x80" or head[:4] == b"PK\x03\x04"
 
 
 def save(ckpt_dir: Path, tensors: dict[str, torch.Tensor], config: dict[str, Any], train_state: dict[str, Any] | None = None) -> None:
@@ -62,9 +71,7 @@ def load(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         )
     model = ckpt_dir / MODEL
     if path.is_file() and path.name != MODEL:
-        with path.open("rb") as f:
-            head = f.read(4)
-        kind = "a pickle (torch.save)" if head[:1] == b"\x80" or head == b"PK\x03\x04" else "not a safetensors checkpoint"
+        kind = "a pickle (torch.save)" if _is_pickle(path) else "not a safetensors checkpoint"
         raise ConfigError(
             str(path),
             f"checkpoint: {kind}; only safetensors weights are loaded (pickles can run code)",
@@ -79,9 +86,7 @@ def load(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         raise ConfigError(str(cfg_path), "checkpoint: missing config.json") from None
     except ValueError as e:
         raise ConfigError(str(cfg_path), f"checkpoint: config.json is not valid JSON ({e})") from None
-    with model.open("rb") as f:
-        head = f.read(4)
-    if head[:1] == b"\x80" or head == b"PK\x03\x04":
+    if _is_pickle(model):
         raise ConfigError(str(model), "checkpoint: the file is a pickle, not safetensors; refusing to load it (pickles can run code)")
     if config.get("sha256") and config["sha256"] != _sha(model):
         raise ConfigError(

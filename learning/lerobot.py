@@ -36,6 +36,8 @@ VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.m
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 FEATURE_PREFIX = "observation.features."
 IMAGE_PREFIX = "observation.images."
+#: True object poses recorded beside a vision run's frames: training targets only, never a model input.
+PRIVILEGED_PREFIX = "privileged."
 LANGUAGE_PERSISTENT = "language_persistent"
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 #: Frame columns with fixed meaning (besides observation.* and action).

@@ -6,6 +6,10 @@ one *frame* per executed control step: the observation before the action and the
 request fields are those of the request whose chunk it executes; the first frame of a chunk holds that very
 request's observation, the others the sensors read just before their step. Nothing is re-derived from
 privileged state.
+
+When the env's observations carry no object poses (``env.vision=true``, ``prop_features`` off), each frame also
+records the objects' true poses (``frame/privileged/<object>/position``, ``.../yaw``) from ``env.world()``:
+*training targets only* (a vision actor's auxiliary pose loss), never part of a request or a model input.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ class EpisodeRecording:
     frame_actions: list[np.ndarray] = field(default_factory=list)
     frame_steps: list[int] = field(default_factory=list)
     frame_request: list[int] = field(default_factory=list)
+    frame_privileged: list[dict[str, np.ndarray]] = field(default_factory=list)
     _fresh: bool = False  # the next step is the first of the latest request's chunk
 
     def save(self, path: Path, meta: Mapping[str, Any]) -> None:
@@ -60,7 +65,11 @@ class EpisodeRecording:
             "frame/request": np.asarray(self.frame_request, dtype=np.int64),
             "request/step": np.asarray(self.request_steps, dtype=np.int64),
         }
-        for prefix, rows in (("frame/obs/", self.frame_obs), ("request/obs/", self.request_obs)):
+        for prefix, rows in (
+            ("frame/obs/", self.frame_obs),
+            ("request/obs/", self.request_obs),
+            ("frame/privileged/", self.frame_privileged),
+        ):
             for key in sorted(rows[0]) if rows else ():
                 arrays[prefix + key] = np.stack([np.asarray(r[key]) for r in rows])
         for i, chunk in enumerate(self.chunks):
@@ -147,7 +156,18 @@ class RecordingEnv:
         ep.frame_actions.append(np.array(action, dtype=np.float32))
         ep.frame_steps.append(int(self.inner.steps))
         ep.frame_request.append(r)
+        if getattr(self.inner, "prop_features", True) is False and hasattr(self.inner, "world"):
+            ep.frame_privileged.append(privileged_targets(self.inner.world()))
         self.inner.step(action)
+
+
+def privileged_targets(world: Any) -> dict[str, np.ndarray]:
+    """Each object's true position and yaw now (training targets of a vision actor's auxiliary loss; never an input)."""
+    out: dict[str, np.ndarray] = {}
+    for name, body in sorted(world.objects.items()):
+        out[f"{name}/position"] = np.asarray(body.pos, dtype=np.float32).reshape(3)
+        out[f"{name}/yaw"] = np.asarray([body.yaw], dtype=np.float32)
+    return out
 
 
 def _data(observation: Any) -> Mapping[str, np.ndarray]:

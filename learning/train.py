@@ -1,4 +1,8 @@
-"""``esk train learner=actor data=DIR``: train the features actor on a LeRobot dataset written by ``esk dataset build``.
+"""``esk train learner=actor data=DIR``: train a learned actor on a LeRobot dataset written by ``esk dataset build``.
+
+Two kinds share one loop (:func:`fit`): the features actor (``learner=actor``, :func:`features_job`) and the vision
+actor (``learner=vision_actor``, :func:`learning.vision_train.vision_job`: camera image + proprioception + subgoal
+text, no object poses).
 
 Seeded; a rich progress display; TensorBoard event files (``tb/``) and a PNG loss curve (``loss.png``);
 checkpoints (``checkpoint/``: model.safetensors + config.json, atomic) every ``learner.checkpoint_every``
@@ -12,6 +16,8 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,38 +51,82 @@ def select_episodes(ds: Any, cfg: dict[str, Any]) -> np.ndarray:
     return np.array(sorted(keep), dtype=np.int64)
 
 
-def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress: bool | None = None, log: Any = print) -> dict[str, Any]:
-    """Train (or resume) into ``out``; return the final metrics."""
+@dataclass
+class Job:
+    """What one actor kind hands the shared training loop: the model, its loss on a batch of rows, and what to save."""
+
+    net: Any
+    loss_on: Callable[[np.ndarray, bool], Any]  # (rows, train) -> scalar loss tensor
+    train_rows: np.ndarray
+    eval_rows: np.ndarray
+    config: dict[str, Any]  # config.json (the checkpoint is self-describing)
+    norm: dict[str, np.ndarray]  # tensors saved beside the weights (``norm.*``)
+    resume_keys: tuple[str, ...]  # config fields a resumed run must share with the checkpoint
+    eval_metrics: Callable[[np.ndarray], dict[str, float]] | None = None  # extra held-out figures (TensorBoard, metrics.json)
+
+
+def split_episodes(ds: Any, learner: dict[str, Any], seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(train, eval) episode indices: the chosen episodes, an eval share held out by episode (seeded)."""
+    chosen = select_episodes(ds, learner)
+    if len(chosen) == 0:
+        raise ConfigError("learner", "no episodes to learn from after filtering (successes_only, tasks, episodes_per_task)")
+    perm = np.random.default_rng(seed).permutation(chosen)
+    n_eval = max(1, round(len(chosen) * float(learner["eval_fraction"]))) if len(chosen) > 1 else 0
+    return np.sort(perm[n_eval:]), np.sort(perm[:n_eval])
+
+
+def vocabulary(ds: Any) -> Any:
+    """Words of the subgoal texts, task names and instructions of a dataset."""
+    from learning import features as F
+
+    words = {w for t in ds.tasks for w in F.words(t)}
+    for col in ("request.task", "request.instruction"):
+        words |= {w for t in set(ds.frames.column(col).to_pylist()) for w in F.words(t)}
+    return F.Vocab(sorted(words))
+
+
+def base_config(
+    kind: str, learner: dict[str, Any], ds: Any, data: str, seed: int, vocab: Any, train_eps: np.ndarray, eval_eps: np.ndarray
+) -> dict[str, Any]:
+    """The checkpoint config fields every actor kind shares."""
+    from learning.model import MAX_WORDS
+
+    return {
+        "format": "embodiedskills.learned_actor",
+        "version": 1,
+        "kind": kind,
+        "chunk": int(learner["chunk"]),
+        "max_words": MAX_WORDS,
+        "state_keys": list(ds.info.get("embodiedskills", {}).get("state_keys") or []),
+        "vocab": vocab.tokens,
+        "action_spec": ds.info.get("embodiedskills", {}).get("action_spec"),
+        "dataset": str(data),
+        "seed": seed,
+        "train_episodes": len(train_eps),
+        "eval_episodes": [int(e) for e in eval_eps],
+        "tasks": sorted(set(ds.episodes.column("task_name").to_pylist())),
+        "learner": learner,
+    }
+
+
+def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
+    """The features actor: request features (relative to the hand) + subgoal text → a chunk (masked L1)."""
     import torch
 
-    from learning import checkpoint as ck
-    from learning import features as F
     from learning.lerobot import open_dataset
-    from learning.model import MAX_WORDS, ActorNet
+    from learning.model import ActorNet
     from learning.samples import build_samples, chunk_labels
 
-    if learner.get("kind", "features") != "features":
-        raise ConfigError("learner.kind", f"unknown actor kind {learner.get('kind')!r}", hint="use features")
-    t_start = time.perf_counter()
-    torch.set_num_threads(int(learner.get("threads", 2)))
     ds = open_dataset(data)
     state_keys = list(ds.info.get("embodiedskills", {}).get("state_keys") or [])
-    words = {w for t in ds.tasks for w in F.words(t)} | {w for t in set(ds.frames.column("request.task").to_pylist()) for w in F.words(t)}
     t0 = time.perf_counter()
     conditioning = str(learner.get("conditioning", "subgoal"))
     if conditioning not in ("subgoal", "task"):
         raise ConfigError("learner.conditioning", f"must be subgoal or task, got {conditioning!r}")
-    words |= {w for t in set(ds.frames.column("request.instruction").to_pylist()) for w in F.words(t)}
-    vocab = F.Vocab(sorted(words))
+    vocab = vocabulary(ds)
     s = build_samples(ds, state_keys, vocab, conditioning)
     log(f"samples: {len(s.feats)} frames, {s.feats.shape[1]} features, {len(vocab.tokens)} words ({time.perf_counter() - t0:.1f}s)")
-    chosen = select_episodes(ds, learner)
-    if len(chosen) == 0:
-        raise ConfigError("learner", "no episodes to learn from after filtering (successes_only, tasks, episodes_per_task)")
-    rng = np.random.default_rng(seed)
-    perm = rng.permutation(chosen)
-    n_eval = max(1, round(len(chosen) * float(learner["eval_fraction"]))) if len(chosen) > 1 else 0
-    eval_eps, train_eps = np.sort(perm[:n_eval]), np.sort(perm[n_eval:])
+    train_eps, eval_eps = split_episodes(ds, learner, seed)
     train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
     eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
     f_mean = s.feats[train_rows].mean(0)
@@ -85,8 +135,7 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     a_std = np.maximum(s.actions[train_rows].std(0), 1e-3)
     feats = ((s.feats - f_mean) / f_std).astype(np.float32)
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
-    H = int(learner["chunk"])
-    D = actions.shape[1]
+    H, D = int(learner["chunk"]), actions.shape[1]
     torch.manual_seed(seed)
     net = ActorNet(
         feats.shape[1],
@@ -97,39 +146,73 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
         layers=int(learner["layers"]),
         text_dim=int(learner["text_dim"]),
     )
-    steps = int(learner["steps"])
-    opt = torch.optim.AdamW(net.parameters(), lr=float(learner["lr"]), weight_decay=float(learner["weight_decay"]))
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=float(learner["lr"]), total_steps=max(steps, 1), pct_start=0.1)
-    ckpt_dir = out / "checkpoint"
     config = {
-        "format": "embodiedskills.learned_actor",
-        "version": 1,
-        "kind": "features",
+        **base_config("features", learner, ds, data, seed, vocab, train_eps, eval_eps),
         "conditioning": conditioning,
-        "chunk": H,
         "action_dim": D,
         "hidden": int(learner["hidden"]),
         "layers": int(learner["layers"]),
         "text_dim": int(learner["text_dim"]),
-        "max_words": MAX_WORDS,
-        "state_keys": state_keys,
-        "vocab": vocab.tokens,
         "feat_dim": int(feats.shape[1]),
-        "action_spec": ds.info.get("embodiedskills", {}).get("action_spec"),
-        "dataset": str(data),
-        "seed": seed,
-        "train_episodes": len(train_eps),
-        "eval_episodes": [int(e) for e in eval_eps],
         "train_frames": len(train_rows),
-        "tasks": sorted(set(ds.episodes.column("task_name").to_pylist())),
-        "learner": learner,
     }
+    feats_t = torch.from_numpy(feats)
+    sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
+
+    def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
+        labels, mask = chunk_labels(actions, s.segment_end, rows, H)
+        r = torch.from_numpy(rows)
+        return masked_l1(net(feats_t[r], sub_t[r], task_t[r]), labels, mask)
+
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset"))
+
+
+def masked_l1(pred: Any, labels: np.ndarray, mask: np.ndarray) -> Any:
+    """Mean |pred − label| over the unmasked chunk steps (labels past the subgoal's end are masked)."""
+    import torch
+
+    m = torch.from_numpy(mask).unsqueeze(-1).float()
+    return ((pred - torch.from_numpy(labels)).abs() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
+
+
+KINDS = ("features", "vision")
+
+
+def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress: bool | None = None, log: Any = print) -> dict[str, Any]:
+    """Train (or resume) into ``out``; return the final metrics."""
+    import torch
+
+    kind = learner.get("kind", "features")
+    if kind not in KINDS:
+        raise ConfigError("learner.kind", f"unknown actor kind {kind!r}", hint=f"one of {', '.join(KINDS)}")
+    t_start = time.perf_counter()
+    torch.set_num_threads(int(learner.get("threads", 2)))
+    if kind == "vision":
+        from learning.vision_train import vision_job
+
+        job = vision_job(learner, data, seed, log)
+    else:
+        job = features_job(learner, data, seed, log)
+    return fit(job, learner, out, seed, progress, log, t_start)
+
+
+def fit(job: Job, learner: dict[str, Any], out: Path, seed: int, progress: bool | None, log: Any, t_start: float) -> dict[str, Any]:
+    """The training loop every actor kind shares: AdamW + one-cycle, eval, atomic checkpoints, resume, curves."""
+    import torch
+
+    from learning import checkpoint as ck
+
+    net, config, norm, train_rows, eval_rows = job.net, job.config, job.norm, job.train_rows, job.eval_rows
+    steps = int(learner["steps"])
+    opt = torch.optim.AdamW(net.parameters(), lr=float(learner["lr"]), weight_decay=float(learner["weight_decay"]))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=float(learner["lr"]), total_steps=max(steps, 1), pct_start=0.1)
+    ckpt_dir = out / "checkpoint"
     step, history = 0, {"step": [], "train": [], "eval_step": [], "eval": []}
     state = ck.load_train_state(ckpt_dir) if learner.get("resume", True) else None
     if state is not None:
         old = json.loads(str(state["config"]))
-        if old.get("feat_dim") != config["feat_dim"] or old.get("vocab") != config["vocab"] or old.get("dataset") != config["dataset"]:
+        if any(old.get(k) != config.get(k) for k in job.resume_keys):
             raise ConfigError(
                 str(ckpt_dir / ck.STATE),
                 "dataset: the run dir holds a checkpoint of another dataset or model",
@@ -148,24 +231,18 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     from torch.utils.tensorboard import SummaryWriter
 
     tb = SummaryWriter(str(out / "tb"))
-    feats_t = torch.from_numpy(feats)
-    sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
     bs = int(learner["batch_size"])
-
-    def loss_on(rows: np.ndarray) -> torch.Tensor:
-        labels, mask = chunk_labels(actions, s.segment_end, rows, H)
-        r = torch.from_numpy(rows)
-        pred = net(feats_t[r], sub_t[r], task_t[r])
-        m = torch.from_numpy(mask).unsqueeze(-1).float()
-        return ((pred - torch.from_numpy(labels)).abs() * m).sum() / (m.sum() * D).clamp(min=1.0)
+    extra: dict[str, float] = {}
 
     def evaluate() -> float:
         if len(eval_rows) == 0:
             return float("nan")
         net.eval()
         with torch.no_grad():
-            sub = eval_rows[:: max(1, len(eval_rows) // 4096)]
-            value = float(loss_on(sub))
+            sub = eval_rows[:: max(1, len(eval_rows) // int(learner.get("eval_rows", 4096)))]
+            value = float(job.loss_on(sub, False))
+            if job.eval_metrics is not None:
+                extra.update(job.eval_metrics(sub))
         net.train()
         return value
 
@@ -202,11 +279,11 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
     t_loop = time.perf_counter()
     start_step = step
     with bar:
-        job = bar.add_task("train", total=steps, completed=step, info="")
+        job_bar = bar.add_task("train", total=steps, completed=step, info="")
         running = []
         while step < steps:
             rows = train_rows[rng.integers(0, len(train_rows), size=bs)]
-            loss = loss_on(rows)
+            loss = job.loss_on(rows, True)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -221,14 +298,17 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
                 history["train"].append(value)
                 tb.add_scalar("loss/train", value, step)
                 tb.add_scalar("lr", sched.get_last_lr()[0], step)
-                bar.update(job, completed=step, info=f"loss {value:.4f}")
+                bar.update(job_bar, completed=step, info=f"loss {value:.4f}")
             if step % every == 0 or step == steps:
                 value = evaluate()
                 history["eval_step"].append(step)
                 history["eval"].append(value)
                 tb.add_scalar("loss/eval", value, step)
+                for k, v in extra.items():
+                    tb.add_scalar(f"eval/{k}", v, step)
                 if progress is False:  # no live display: one line per eval
-                    log(f"step {step}/{steps}: train {loss.item():.4f}, eval {value:.4f}, {time.perf_counter() - t_loop:.0f}s")
+                    more = "".join(f", {k} {v:.3g}" for k, v in extra.items())
+                    log(f"step {step}/{steps}: train {loss.item():.4f}, eval {value:.4f}{more}, {time.perf_counter() - t_loop:.0f}s")
             if step % ck_every == 0 or step == steps:
                 save_all()
     tb.close()
@@ -240,13 +320,14 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
         "steps": step,
         "train_loss": history["train"][-1] if history["train"] else None,
         "eval_loss": history["eval"][-1] if history["eval"] else None,
+        **{f"eval_{k}": v for k, v in extra.items()},
         "train_s_this_run": round(train_s, 1),
         "steps_this_run": step - start_step,
         "wall_s": round(time.perf_counter() - t_start, 1),
         "train_frames": len(train_rows),
         "eval_frames": len(eval_rows),
-        "train_episodes": len(train_eps),
-        "eval_episodes": len(eval_eps),
+        "train_episodes": config["train_episodes"],
+        "eval_episodes": len(config["eval_episodes"]),
         "parameters": sum(p.numel() for p in net.parameters()),
         "checkpoint": str(ckpt_dir),
     }
@@ -293,7 +374,7 @@ def train_app(cfg: DictConfig) -> float:
     if not c.get("data"):
         raise ConfigError("data", "no dataset given", hint="esk train learner=actor data=DIR (a dir written by `esk dataset build`)")
     if learner.get("name") != "actor":
-        raise ConfigError("learner.name", f"unknown learner {learner.get('name')!r}", hint="learner=actor")
+        raise ConfigError("learner.name", f"unknown learner {learner.get('name')!r}", hint="learner=actor or learner=vision_actor")
     out = Path(c.get("out") or HydraConfig.get().runtime.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "train_config.yaml").write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")

@@ -1,0 +1,23 @@
+# The vision actor (learning/vision_train.py): camera image + proprioception + subgoal text, no object poses. A small
+# CNN whose feature maps are FiLM-conditioned on the subgoal's words -> spatial-softmax keypoints -> an MLP that emits
+# an action chunk. An auxiliary head predicts the subgoal object's pose relative to the hand from the keypoints: its
+# targets are the true poses a vision collection records (`privileged.*` columns), used in training only.
+# Collect with `env.vision=true env.image_size=128`; deploy with the same env settings and `actor=learned`.
+defaults:
+  - actor
+  - _self_
+kind: vision
+steps: 6000
+batch_size: 64
+lr: 1.0e-3
+cameras: null         # dataset video keys (front_close, ...); null: every camera in the dataset
+crop: [32, 16, 96, 96]  # [top, left, height, width] of the image the network sees: the workspace of a 128x128 front_close
+shift: 4              # random-shift augmentation, pixels a side (training only)
+channels: 32
+keypoints: 32
+hidden: 512
+text_dim: 64
+aux_weight: 1.0       # weight of the auxiliary pose loss (0: none)
+eval_every: 500
+checkpoint_every: 250
+eval_rows: 1024       # held-out frames per evaluation

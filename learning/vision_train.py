@@ -1,0 +1,189 @@
+"""``esk train learner=vision_actor data=DIR``: the vision actor's samples, model and loss for the shared loop.
+
+A sample is a frame's request as the deployed actor gets it: the camera image (decoded from the dataset's video,
+cropped to ``learner.crop``), proprioception, subgoal text, its index and chunks spent, task name. The dataset
+must hold no object pose among its observations (collect with ``env.vision=true``: ``prop_features`` is then
+off). Loss: masked L1 on the action chunk (labels cut at the subgoal boundary) plus ``learner.aux_weight``
+times an L1 on the subgoal object's pose relative to the hand, whose targets are the ``privileged.*`` columns
+(training targets only; the network never reads a pose).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+from engine import ConfigError
+from learning import features as F
+from learning import vision as V
+from learning.lerobot import FEATURE_PREFIX, IMAGE_PREFIX, PRIVILEGED_PREFIX, LeRobotDataset
+from learning.train import Job, base_config, masked_l1, split_episodes, vocabulary
+
+
+def cameras_of(ds: LeRobotDataset, learner: dict[str, Any]) -> list[str]:
+    """The dataset's video keys the actor reads (``learner.cameras`` or all), checked against ``learner.crop``."""
+    have = sorted(k for k, f in ds.info["features"].items() if f["dtype"] == "video")
+    if not have:
+        raise ConfigError(str(ds.root / "meta" / "info.json"), "features: no camera video", hint="collect with env.vision=true")
+    want = [IMAGE_PREFIX + c if not c.startswith(IMAGE_PREFIX) else c for c in (learner.get("cameras") or have)]
+    missing = [c for c in want if c not in have]
+    if missing:
+        raise ConfigError("learner.cameras", f"{missing} not in the dataset (it has {have})")
+    top, left, h, w = (int(v) for v in learner["crop"])
+    for c in want:
+        height, width = ds.info["features"][c]["shape"][:2]
+        if top < 0 or left < 0 or top + h > height or left + w > width:
+            raise ConfigError("learner.crop", f"[{top}, {left}, {h}, {w}] leaves the {height}x{width} image of {c}")
+    return want
+
+
+def refuse_poses(ds: LeRobotDataset, state_keys: list[str]) -> None:
+    """A vision dataset's observations are proprioception only (the actor must find objects in pixels)."""
+    poses = sorted(
+        k[len(FEATURE_PREFIX) :] for k in ds.info["features"] if k.startswith(FEATURE_PREFIX) and k[len(FEATURE_PREFIX) :] not in state_keys
+    )
+    if poses:
+        raise ConfigError(
+            str(ds.root / "meta" / "info.json"),
+            f"features: the observations carry object poses ({', '.join(poses[:3])}); a vision actor must not see them",
+            hint="collect with env.vision=true and env.prop_features unset",
+        )
+
+
+def decode_images(ds: LeRobotDataset, cameras: list[str], episodes: np.ndarray, box: list[int], margin: int) -> np.ndarray:
+    """Every chosen episode's frames, cropped (with the shift margin): (N_frames, 3·cameras, h + 2m, w + 2m) uint8."""
+    h, w = box[2], box[3]
+    out = np.zeros((ds.frames.num_rows, 3 * len(cameras), h + 2 * margin, w + 2 * margin), dtype=np.uint8)
+    ep = ds.episodes.to_pydict()
+    for e in episodes.tolist():
+        lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
+        parts = []
+        for cam in cameras:
+            frames = ds.video(cam, e)
+            if len(frames) != hi - lo:
+                raise ConfigError(str(ds.root / "videos" / cam), f"episode {e}: {len(frames)} video frames for {hi - lo} dataset frames")
+            parts.append(V.crop(frames, box, margin))
+        out[lo:hi] = np.concatenate(parts, axis=1)
+    return out
+
+
+def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
+    """Auxiliary targets (N, 7) of the subgoal's object and a mask (N,): 0 where no true pose was recorded."""
+    n = ds.frames.num_rows
+    aux, mask = np.zeros((n, 7), np.float32), np.zeros(n, np.float32)
+    pinch = ds.column(FEATURE_PREFIX + "jaco_arm/jaco_hand/pinch_site_pos")
+    rmat = ds.column(FEATURE_PREFIX + "jaco_arm/jaco_hand/pinch_site_rmat")
+    subgoals = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
+    plans = ds.frames.column("request.plan").to_pylist()
+    index = ds.frames.column("request.subgoal_index").to_numpy()
+    groups: dict[tuple[str, str, int], list[int]] = {}
+    for i, key in enumerate(zip(plans, subgoals, index.tolist())):
+        groups.setdefault(key, []).append(i)
+    cache: dict[str, np.ndarray] = {}
+    for (plan, subgoal, idx), rows in groups.items():
+        obj, _ = F.roles(subgoal, json.loads(plan), idx)
+        pos_key, yaw_key = f"{PRIVILEGED_PREFIX}{obj}/position", f"{PRIVILEGED_PREFIX}{obj}/yaw"
+        if obj is None or pos_key not in ds.info["features"]:
+            continue
+        for k in (pos_key, yaw_key):
+            if k not in cache:
+                cache[k] = ds.column(k)
+        r = np.asarray(rows)
+        ok = ~np.isnan(cache[pos_key][r]).any(1)
+        aux[r[ok]] = V.aux_targets(pinch[r[ok]], rmat[r[ok]], cache[pos_key][r[ok]], cache[yaw_key][r[ok]])
+        mask[r[ok]] = 1.0
+    return aux, mask
+
+
+def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
+    """Samples, the FiLM CNN and its loss (actions + auxiliary pose) for :func:`learning.train.fit`."""
+    import torch
+
+    from learning.lerobot import open_dataset
+    from learning.samples import build_samples, chunk_labels
+    from learning.vision_model import VisionActorNet
+
+    if str(learner.get("conditioning", "subgoal")) != "subgoal":
+        raise ConfigError("learner.conditioning", f"{learner.get('conditioning')!r}: the vision actor is conditioned on the subgoal only")
+    t0 = time.perf_counter()
+    ds = open_dataset(data)
+    state_keys = list(ds.info.get("embodiedskills", {}).get("state_keys") or [])
+    refuse_poses(ds, state_keys)
+    cameras = cameras_of(ds, learner)
+    box, margin = [int(v) for v in learner["crop"]], int(learner["shift"])
+    vocab = vocabulary(ds)
+    s = build_samples(ds, state_keys, vocab)  # no pose columns: the entity slots stay empty
+    train_eps, eval_eps = split_episodes(ds, learner, seed)
+    images = decode_images(ds, cameras, np.concatenate([train_eps, eval_eps]), box, margin)
+    aux, aux_mask = aux_of(ds)
+    log(f"samples: {len(s.feats)} frames, {images.shape[1:]} images ({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s")
+    train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
+    eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
+    f_mean, f_std = s.feats[train_rows].mean(0), np.maximum(s.feats[train_rows].std(0), 1e-3)
+    a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
+    seen = train_rows[aux_mask[train_rows] > 0]
+    x_mean = aux[seen].mean(0) if len(seen) else np.zeros(7, np.float32)
+    x_std = np.maximum(aux[seen].std(0), 1e-3) if len(seen) else np.ones(7, np.float32)
+    feats = ((s.feats - f_mean) / f_std).astype(np.float32)
+    actions = ((s.actions - a_mean) / a_std).astype(np.float32)
+    aux_n = ((aux - x_mean) / x_std).astype(np.float32)
+    H, D = int(learner["chunk"]), actions.shape[1]
+    torch.manual_seed(seed)
+    dims = {k: int(learner[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
+    net = VisionActorNet(len(cameras), feats.shape[1], len(vocab.tokens), D, H, **dims)
+    config = {
+        **base_config("vision", learner, ds, data, seed, vocab, train_eps, eval_eps),
+        "action_dim": D,
+        "feat_dim": int(feats.shape[1]),
+        "cameras": [c[len(IMAGE_PREFIX) :] for c in cameras],
+        "image_shape": list(ds.info["features"][cameras[0]]["shape"]),
+        "crop": box,
+        **dims,
+        "aux_weight": float(learner["aux_weight"]),
+        "train_frames": len(train_rows),
+    }
+    images_t, feats_t = torch.from_numpy(images), torch.from_numpy(feats)
+    sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
+    aux_t, aux_m = torch.from_numpy(aux_n), torch.from_numpy(aux_mask)
+    h, w = box[2], box[3]
+    shift_rng = np.random.default_rng(seed + 2)
+
+    def batch_images(rows: np.ndarray, train: bool) -> torch.Tensor:
+        if not train or margin == 0:
+            return images_t[torch.from_numpy(rows), :, margin : margin + h, margin : margin + w]
+        dy, dx = shift_rng.integers(0, 2 * margin + 1, size=(2, len(rows)))  # random shift (DrQ-style)
+        return torch.stack([images_t[r, :, y : y + h, x : x + w] for r, y, x in zip(rows.tolist(), dy.tolist(), dx.tolist())])
+
+    def forward(rows: np.ndarray, train: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        r = torch.from_numpy(rows)
+        return net(batch_images(rows, train), feats_t[r], sub_t[r], task_t[r])
+
+    def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
+        labels, mask = chunk_labels(actions, s.segment_end, rows, H)
+        pred, pred_aux = forward(rows, train)
+        r = torch.from_numpy(rows)
+        m = aux_m[r].unsqueeze(-1)
+        aux_loss = ((pred_aux - aux_t[r]).abs() * m).sum() / (m.sum() * pred_aux.shape[1]).clamp(min=1.0)
+        return masked_l1(pred, labels, mask) + float(learner["aux_weight"]) * aux_loss
+
+    def eval_metrics(rows: np.ndarray) -> dict[str, float]:
+        rows = rows[aux_mask[rows] > 0]
+        if len(rows) == 0:
+            return {}
+        est = forward(rows, False)[1].numpy() * x_std + x_mean
+        xy = np.linalg.norm(est[:, :2] - aux[rows, :2], axis=1)
+        dyaw = np.abs(np.angle(np.exp(1j * (np.arctan2(est[:, 3], est[:, 4]) - np.arctan2(aux[rows, 3], aux[rows, 4]))))) / 2
+        return {"aux_xy_mm_median": float(1000 * np.median(xy)), "aux_yaw_deg_median": float(np.degrees(np.median(dyaw)))}
+
+    norm = {
+        "norm.f_mean": f_mean,
+        "norm.f_std": f_std,
+        "norm.a_mean": a_mean,
+        "norm.a_std": a_std,
+        "norm.x_mean": x_mean,
+        "norm.x_std": x_std,
+    }
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "crop", "cameras"), eval_metrics)

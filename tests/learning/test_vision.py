@@ -1,0 +1,180 @@
+"""The vision actor: no object pose in its requests or inputs, camera dataset → train a few steps → load →
+an episode with ``actor=learned``; poses are refused wherever they could slip in."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+#: 64x64 images and a 48x48 crop: small enough for a test, the same code as the 128/96 benchmark.
+VISION_ENV = ["env.vision=true", "env.image_size=64"]
+TINY_VISION = {
+    "name": "actor",
+    "kind": "vision",
+    "lr": 1e-3,
+    "weight_decay": 1e-4,
+    "chunk": 16,
+    "eval_fraction": 0.5,
+    "threads": 1,
+    "successes_only": False,
+    "tasks": None,
+    "episodes_per_task": None,
+    "resume": True,
+    "steps": 6,
+    "batch_size": 16,
+    "cameras": None,
+    "crop": [16, 8, 48, 48],
+    "shift": 2,
+    "channels": 16,
+    "keypoints": 8,
+    "hidden": 32,
+    "text_dim": 16,
+    "aux_weight": 1.0,
+    "eval_every": 3,
+    "checkpoint_every": 3,
+    "eval_rows": 64,
+}
+PROPRIO = ("jaco_arm/",)
+
+
+@pytest.fixture(scope="module")
+def vision_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two recorded expert episodes of lift_brick with camera images (seeds 0, 1)."""
+    from engine import compose, validate_config
+    from learning.collect import collect
+
+    out = tmp_path_factory.mktemp("vcollect") / "run"
+    resolved = compose(["task=lift_brick", "run.episodes=2", "seed=0", *VISION_ENV])
+    collect(validate_config(resolved), resolved, out, log=lambda m: None)
+    return out
+
+
+@pytest.fixture(scope="module")
+def vision_dataset(vision_run: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from learning.build import build
+
+    out = tmp_path_factory.mktemp("vds") / "lift"
+    build([str(vision_run)], out, progress=False, log=lambda m: None)
+    return out
+
+
+@pytest.fixture(scope="module")
+def vision_trained(vision_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from learning.train import train
+
+    out = tmp_path_factory.mktemp("vtrain") / "run"
+    train(dict(TINY_VISION), str(vision_dataset), out, seed=0, progress=False, log=lambda m: None)
+    return out
+
+
+def test_a_vision_request_carries_no_pose_and_true_poses_are_only_training_targets(vision_run: Path, vision_dataset: Path) -> None:
+    from learning.record import load_recording
+
+    meta, arrays = load_recording(vision_run / "recordings" / "episode_0000.npz")
+    request_keys = {k[len("request/obs/") :] for k in arrays if k.startswith("request/obs/")}
+    assert "front_close" in request_keys
+    assert {k for k in request_keys if k != "front_close" and not k.startswith(PROPRIO)} == set()  # no brick/…, no zone
+    assert all(set(r["entities"].get("brick", ())) & request_keys == set() for r in meta["requests"])
+    priv = arrays["frame/privileged/brick/position"]
+    assert priv.shape == (len(arrays["frame/action"]), 3) and np.ptp(priv[:, 2]) > 0.1  # the brick was lifted
+    info = json.loads((vision_dataset / "meta" / "info.json").read_text())
+    assert not [k for k in info["features"] if k.startswith("observation.") and "brick" in k]
+    assert info["features"]["privileged.brick/position"]["shape"] == [3]
+    assert info["features"]["observation.images.front_close"]["shape"] == [64, 64, 3]
+
+
+def test_auxiliary_targets_are_the_subgoal_objects_pose_relative_to_the_hand(vision_dataset: Path) -> None:
+    from learning.lerobot import open_dataset
+    from learning.vision_train import aux_of
+
+    ds = open_dataset(vision_dataset)
+    aux, mask = aux_of(ds)
+    assert mask.all()  # every lift_brick subgoal names the brick
+    rel = ds.column("privileged.brick/position") - ds.column("observation.features.jaco_arm/jaco_hand/pinch_site_pos")
+    np.testing.assert_allclose(aux[:, :3], rel, atol=1e-6)
+    lift = np.array([ds.tasks[i] == "lift brick" for i in ds.frames.column("task_index").to_numpy()])
+    assert np.linalg.norm(aux[lift, :2], axis=1).max() < 0.05  # held in the pinch while lifting
+    np.testing.assert_allclose(aux[:, 3] ** 2 + aux[:, 4] ** 2, 1.0, atol=1e-5)
+
+
+def test_vision_actor_trains_loads_and_runs_an_episode_without_poses(
+    vision_trained: Path, tmp_path: Path, collect_run: Any, monkeypatch: pytest.MonkeyPatch, run_esk: Any
+) -> None:
+    from learning.actor import LearnedActor
+    from learning.vision_actor import VisionActor
+
+    cfg = json.loads((vision_trained / "checkpoint" / "config.json").read_text())
+    assert cfg["kind"] == "vision" and cfg["step"] == 6 and cfg["cameras"] == ["front_close"] and cfg["crop"] == [16, 8, 48, 48]
+    metrics = json.loads((vision_trained / "metrics.json").read_text())
+    assert np.isfinite(metrics["eval_loss"]) and metrics["eval_aux_xy_mm_median"] > 0
+    assert isinstance(LearnedActor.load(vision_trained / "checkpoint"), VisionActor)
+    seen: list[Any] = []
+    original = VisionActor.inputs
+
+    def spy(self: Any, request: Any) -> Any:
+        seen.append(request)
+        return original(self, request)
+
+    monkeypatch.setattr(VisionActor, "inputs", spy)
+    ckpt = f"actor.checkpoint={vision_trained / 'checkpoint'}"
+    collect_run(tmp_path / "r", ["task=lift_brick", "run.episodes=1", "seed=100000", "actor=learned", ckpt, *VISION_ENV])
+    assert seen and all(r.world is None for r in seen)
+    for r in seen:
+        assert {k for k in r.observation if not k.startswith(PROPRIO)} == {"front_close"}
+    # the same checkpoint through the CLI, the unchanged loop
+    proc = run_esk("run", "actor=learned", ckpt, *VISION_ENV, "run.episodes=1", "seed=100001", f"hydra.run.dir={tmp_path / 'cli'}")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    assert summary["actor"] == "learned" and summary["episodes"][0]["chunks"] >= 1
+
+
+def _one_line_exit2(proc: Any, *needles: str) -> None:
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+def test_poses_are_refused_at_deployment_and_in_training(vision_trained: Path, dataset: Path, tmp_path: Path, run_esk: Any) -> None:
+    from engine import ConfigError
+    from engine.types import ActRequest, Plan
+    from learning.actor import LearnedActor
+    from learning.train import train
+
+    ckpt = f"actor.checkpoint={vision_trained / 'checkpoint'}"
+    run = ["run", "actor=learned", ckpt, "run.episodes=1", f"hydra.run.dir={tmp_path / 'r'}"]
+    _one_line_exit2(run_esk(*run, *VISION_ENV, "env.prop_features=true"), "env.prop_features", "object poses")
+    _one_line_exit2(run_esk(*run), "env.vision", "env.vision=true env.image_size=64")
+    _one_line_exit2(run_esk(*run, "env.vision=true", "env.image_size=84"), "env.image_size", "64")
+    # following the advice makes the error go away
+    assert run_esk(*run, *VISION_ENV).returncode == 0
+    actor = LearnedActor.load(vision_trained / "checkpoint")
+    plan = Plan.from_texts(["approach brick", "lift brick"])
+    obs = {k: np.zeros(1) for k in actor.state_keys} | {"front_close": np.zeros((64, 64, 3), np.uint8), "brick/position": np.zeros(3)}
+    with pytest.raises(ConfigError, match=r"brick/position.*must not see object poses"):
+        actor.act(ActRequest("lift the brick", plan.subgoals[0], obs, 16, plan=plan.subgoals, task="lift_brick"))
+    # a dataset whose observations carry poses (a features collection) is no vision training data
+    with pytest.raises(ConfigError, match=r"object poses \(brick/"):
+        train(dict(TINY_VISION), str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+
+
+def test_safetensors_whose_header_length_starts_with_0x80_is_not_taken_for_a_pickle(tmp_path: Path) -> None:
+    """Found training the vision actor: a header of 128 + 256·k bytes starts the file with the pickle byte 0x80."""
+    import torch
+    from safetensors.torch import save_file
+
+    from learning.checkpoint import _is_pickle
+
+    for n in range(1, 400):  # tensor names of growing length until the header length's low byte is 0x80
+        path = tmp_path / "m.safetensors"
+        save_file({"x" * n: torch.zeros(1)}, str(path))
+        if path.read_bytes()[0] == 0x80:
+            break
+    assert path.read_bytes()[0] == 0x80 and not _is_pickle(path)
+    torch.save({"x": torch.zeros(1)}, tmp_path / "p.pt")
+    assert _is_pickle(tmp_path / "p.pt")
