@@ -131,6 +131,7 @@ def build(
     fps: int = 25,
     language: bool = False,
     codec: str = "libx264",
+    pix_fmt: str = "yuv420p",
     data_file_mb: int = 100,
     progress: bool | None = None,
     log: Any = print,
@@ -229,7 +230,7 @@ def build(
             for cam, frames in ep.images.items():
                 rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
                 if not (out / rel).is_file():
-                    lr.write_video(out / rel, frames, fps, codec)
+                    lr.write_video(out / rel, frames, fps, codec, pix_fmt)
                 row.update(
                     {
                         f"videos/{cam}/chunk_index": i // lr.CHUNKS_SIZE,
@@ -284,7 +285,7 @@ def build(
         "splits": {"train": f"0:{len(episodes)}"},
         "data_path": lr.DATA_PATH,
         "video_path": lr.VIDEO_PATH if cameras else None,
-        "features": lr.feature_info(float_keys, dims, names, cameras, fps, codec, language),
+        "features": lr.feature_info(float_keys, dims, names, cameras, fps, codec, language, pix_fmt),
         "embodiedskills": {
             "state_keys": [k[len(lr.FEATURE_PREFIX) :] for k in state_keys],
             "action_spec": action_spec,
@@ -333,6 +334,7 @@ def build_app(cfg: DictConfig) -> None:
         fps=int(c["fps"]),
         language=bool(c["language"]),
         codec=str(c["codec"]),
+        pix_fmt=str(c.get("pix_fmt") or "yuv420p"),
         data_file_mb=int(c["data_file_mb"]),
         progress=c.get("progress"),
     )
@@ -362,7 +364,7 @@ def main() -> None:
         return export_main(words[1:], flags)
     if not words or words[0] != "build":
         if "--help" in flags or "-h" in flags:
-            sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true] [fps=25] [codec=libx264]\n")
+            sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true] [fps=25] [codec=libx264] [pix_fmt=yuv420p]\n")
             sys.exit(0)
         die(EXIT_CONFIG, "esk: config error: dataset: expected a subcommand; usage: esk dataset build RUN_DIR... out=DIR")
     sys.argv = run_dir_argv(prog, flags, words[1:])

@@ -170,6 +170,7 @@ def feature_info(
     fps: int,
     codec: str,
     language: bool,
+    pix_fmt: str = "yuv420p",
 ) -> dict[str, Any]:
     """``info.json`` ``features``."""
     feats: dict[str, Any] = {}
@@ -184,7 +185,7 @@ def feature_info(
                 "video.height": shape[0],
                 "video.width": shape[1],
                 "video.codec": codec,
-                "video.pix_fmt": "yuv420p",
+                "video.pix_fmt": pix_fmt,
                 "video.is_depth_map": False,
                 "video.fps": fps,
                 "video.channels": shape[2],
@@ -203,8 +204,9 @@ def feature_info(
     return feats
 
 
-def write_video(path: Path, frames: np.ndarray, fps: int, codec: str = "libx264") -> None:
-    """Encode ``frames`` (N, H, W, 3) uint8 as an mp4 (yuv420p); written to a temporary name, then renamed."""
+def write_video(path: Path, frames: np.ndarray, fps: int, codec: str = "libx264", pix_fmt: str = "yuv420p") -> None:
+    """Encode ``frames`` (N, H, W, 3) uint8 as an mp4 (``pix_fmt``: yuv420p, what lerobot writes, halves the colour
+    resolution, which blurs an object a few pixels wide; yuv444p keeps it); written to a temporary name, then renamed."""
     import av
 
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -212,7 +214,7 @@ def write_video(path: Path, frames: np.ndarray, fps: int, codec: str = "libx264"
     with av.open(str(tmp), mode="w") as container:
         stream = container.add_stream(codec, rate=fps)
         stream.height, stream.width = int(frames.shape[1]), int(frames.shape[2])
-        stream.pix_fmt = "yuv420p"
+        stream.pix_fmt = pix_fmt
         if codec == "libx264":
             stream.options = {"crf": "18", "g": "2"}
         for frame in frames:

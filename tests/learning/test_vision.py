@@ -178,3 +178,23 @@ def test_safetensors_whose_header_length_starts_with_0x80_is_not_taken_for_a_pic
     assert path.read_bytes()[0] == 0x80 and not _is_pickle(path)
     torch.save({"x": torch.zeros(1)}, tmp_path / "p.pt")
     assert _is_pickle(tmp_path / "p.pt")
+
+
+def test_yuv444p_videos_keep_the_colour_of_a_small_object(vision_run: Path, vision_dataset: Path, tmp_path: Path) -> None:
+    """yuv420p (lerobot's default) halves the colour resolution: the brick's pixels come back far off; yuv444p keeps them."""
+    import av
+
+    from learning.build import build
+    from learning.lerobot import open_dataset
+    from learning.record import load_recording
+
+    build([str(vision_run)], tmp_path / "444", pix_fmt="yuv444p", progress=False, log=lambda m: None)
+    cam = "observation.images.front_close"
+    info = json.loads((tmp_path / "444" / "meta" / "info.json").read_text())
+    assert info["features"][cam]["info"]["video.pix_fmt"] == "yuv444p"
+    with av.open(str(tmp_path / "444" / info["video_path"].format(video_key=cam, chunk_index=0, file_index=0))) as c:
+        assert c.streams.video[0].format.name == "yuv444p"
+    raw = load_recording(vision_run / "recordings" / "episode_0000.npz")[1]["frame/obs/front_close"].astype(int)
+    brick = (raw[..., 0] > 150) & (raw[..., 1] < 80)
+    err = {d: np.abs(open_dataset(d).video(cam, 0).astype(int) - raw)[brick].mean() for d in (vision_dataset, tmp_path / "444")}
+    assert err[tmp_path / "444"] < 8 < err[vision_dataset], err
