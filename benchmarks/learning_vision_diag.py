@@ -65,14 +65,16 @@ def main() -> None:
         body = env.world().objects.get(obj)
         if body is not None:
             o = request.observation
-            true = V.aux_targets(o["jaco_arm/jaco_hand/pinch_site_pos"], o["jaco_arm/jaco_hand/pinch_site_rmat"], body.pos, [body.yaw])[0]
+            true = V.aux_targets(body.pos, [body.yaw])[0]
+            rel = np.asarray(body.pos) - np.asarray(o["jaco_arm/jaco_hand/pinch_site_pos"]).reshape(3)
+            dyaw = body.yaw - float(V.hand_yaw(o["jaco_arm/jaco_hand/pinch_site_rmat"])[0])
             rows.append(
                 {
                     "episode": episode[0],
                     "subgoal": request.subgoal.text,
                     "index": request.subgoal_index,
-                    "offset_mm": 1000 * float(np.linalg.norm(true[:2])),
-                    "yaw_rad": _yaw_err(true[3:5], np.array([0.0, 1.0])),
+                    "offset_mm": 1000 * float(np.linalg.norm(rel[:2])),
+                    "yaw_rad": _yaw_err(np.array([np.sin(2 * dyaw), np.cos(2 * dyaw)]), np.array([0.0, 1.0])),
                     "est_err_mm": 1000 * float(np.linalg.norm(est[:2] - true[:2])),
                     "est_yaw_err_rad": _yaw_err(est[3:5], true[3:5]),
                 }

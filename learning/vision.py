@@ -5,8 +5,7 @@ Inputs of one sample = camera image(s) cropped to the workspace, proprioception 
 index and chunks spent, task name. Never an object or region pose: :func:`check_inputs` refuses an observation
 that holds anything besides the proprioception and cameras the actor was trained on.
 
-The auxiliary targets (:func:`aux_targets`) are the true pose of the subgoal's object relative to the hand,
-read from the ``privileged.*`` columns a vision collection records: training targets only.
+The auxiliary targets (:func:`aux_targets`) are the true pose of the subgoal's object, read from the ``privileged.*`` columns a vision collection records: training targets only.
 """
 
 from __future__ import annotations
@@ -35,11 +34,16 @@ def hand_yaw(rmat: np.ndarray) -> np.ndarray:
     return np.arctan2(r[:, 3], r[:, 0])
 
 
-def aux_targets(pinch: np.ndarray, rmat: np.ndarray, position: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """(N, 7): object − pinch position and sin/cos of 2·, 4·(object yaw − hand yaw) (π- and π/2-periodic grasp axes)."""
-    d = np.asarray(yaw, dtype=np.float64).reshape(-1) - hand_yaw(rmat)
-    rel = np.asarray(position, dtype=np.float64).reshape(-1, 3) - np.asarray(pinch, dtype=np.float64).reshape(-1, 3)
-    return np.concatenate([rel, np.stack([np.sin(2 * d), np.cos(2 * d), np.sin(4 * d), np.cos(4 * d)], axis=1)], axis=1).astype(np.float32)
+def aux_targets(position: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(N, 7): the object's position (world frame, metres) and sin/cos of 2·, 4·its grasp-axis yaw (π- and π/2-periodic).
+
+    Absolute, not relative to the hand: the camera is fixed, so where the object is follows from the pixels alone,
+    whatever state the arm is in. Relative targets let the network read them off the proprioception of the expert's
+    trajectories (which head for the object), which fails as soon as the learned policy leaves them.
+    """
+    d = np.asarray(yaw, dtype=np.float64).reshape(-1)
+    pos = np.asarray(position, dtype=np.float64).reshape(-1, 3)
+    return np.concatenate([pos, np.stack([np.sin(2 * d), np.cos(2 * d), np.sin(4 * d), np.cos(4 * d)], axis=1)], axis=1).astype(np.float32)
 
 
 def check_inputs(observation: Mapping[str, np.ndarray], state_keys: Sequence[str], cameras: Sequence[str], where: str) -> None:

@@ -2,9 +2,9 @@
 
 camera image (96×96 crop) → a strided conv, then three 3×3 convs (~19×19 maps; FiLM-modulated by the subgoal's words, so "red box" and "blue box"
 attend to different pixels) → spatial-softmax keypoints → with proprioception and the text embedding, an MLP
-that emits an action chunk. A second head reads the same keypoints and predicts the pose of the subgoal's object
-relative to the hand (position and grasp-axis yaw): an *auxiliary training target* (true poses recorded at
-collection) that shapes the keypoints; its estimate is also fed to the action head. No pose is ever an input.
+that emits an action chunk. A second head reads the keypoints alone and predicts the pose of the subgoal's object
+(world position and grasp-axis yaw): an *auxiliary training target* (true poses recorded at collection) that
+shapes the keypoints; its estimate is also fed to the action head. No pose is ever an input.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from torch import nn
 
 from learning.model import TextBag
 
-#: Auxiliary outputs: object − pinch position (3, metres), sin/cos of 2· and 4·(object yaw − hand yaw).
+#: Auxiliary outputs: the object's position (3, metres, world frame), sin/cos of 2· and 4· its grasp-axis yaw.
 AUX_DIM = 7
 
 
@@ -71,7 +71,7 @@ class VisionActorNet(nn.Module):
         self.to_keypoints = nn.Conv2d(c, keypoints, 1)
         self.keypoints = SpatialSoftmax()
         body_in = 2 * keypoints + state_dim + text_dim + text_dim // 2
-        self.aux = nn.Sequential(nn.Linear(body_in, hidden // 2), nn.GELU(), nn.Linear(hidden // 2, AUX_DIM))
+        self.aux = nn.Sequential(nn.Linear(2 * keypoints, hidden // 2), nn.GELU(), nn.Linear(hidden // 2, AUX_DIM))
         self.body = nn.Sequential(
             nn.Linear(body_in + AUX_DIM, hidden),
             nn.LayerNorm(hidden),
@@ -91,6 +91,6 @@ class VisionActorNet(nn.Module):
             x = layer(x, text)
         kp = self.keypoints(self.to_keypoints(x))
         z = torch.cat([kp, state, text, self.task(task_ids)], dim=1)
-        aux = self.aux(z)
+        aux = self.aux(kp)  # from the pixels alone: no proprioception to read the answer off
         out = self.head(self.body(torch.cat([z, aux], dim=1)))
         return out.view(-1, self.chunk, self.action_dim), aux

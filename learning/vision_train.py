@@ -4,7 +4,7 @@ A sample is a frame's request as the deployed actor gets it: the camera image (d
 cropped to ``learner.crop``), proprioception, subgoal text, its index and chunks spent, task name. The dataset
 must hold no object pose among its observations (collect with ``env.vision=true``: ``prop_features`` is then
 off). Loss: masked L1 on the action chunk (labels cut at the subgoal boundary) plus ``learner.aux_weight``
-times an L1 on the subgoal object's pose relative to the hand, whose targets are the ``privileged.*`` columns
+times an L1 on the subgoal object's pose (predicted from the keypoints alone), whose targets are the ``privileged.*`` columns
 (training targets only; the network never reads a pose).
 """
 
@@ -74,8 +74,6 @@ def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
     """Auxiliary targets (N, 7) of the subgoal's object and a mask (N,): 0 where no true pose was recorded."""
     n = ds.frames.num_rows
     aux, mask = np.zeros((n, 7), np.float32), np.zeros(n, np.float32)
-    pinch = ds.column(FEATURE_PREFIX + "jaco_arm/jaco_hand/pinch_site_pos")
-    rmat = ds.column(FEATURE_PREFIX + "jaco_arm/jaco_hand/pinch_site_rmat")
     subgoals = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
     plans = ds.frames.column("request.plan").to_pylist()
     index = ds.frames.column("request.subgoal_index").to_numpy()
@@ -93,7 +91,7 @@ def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
                 cache[k] = ds.column(k)
         r = np.asarray(rows)
         ok = ~np.isnan(cache[pos_key][r]).any(1)
-        aux[r[ok]] = V.aux_targets(pinch[r[ok]], rmat[r[ok]], cache[pos_key][r[ok]], cache[yaw_key][r[ok]])
+        aux[r[ok]] = V.aux_targets(cache[pos_key][r[ok]], cache[yaw_key][r[ok]])
         mask[r[ok]] = 1.0
     return aux, mask
 

@@ -1,6 +1,6 @@
 # The vision actor (learning/vision_train.py): camera image + proprioception + subgoal text, no object poses. A small
 # CNN whose feature maps are FiLM-conditioned on the subgoal's words -> spatial-softmax keypoints -> an MLP that emits
-# an action chunk. An auxiliary head predicts the subgoal object's pose relative to the hand from the keypoints: its
+# an action chunk. An auxiliary head predicts the subgoal object's pose (world frame) from the keypoints alone: its
 # targets are the true poses a vision collection records (`privileged.*` columns), used in training only.
 # Collect with `env.vision=true env.image_size=128`; deploy with the same env settings and `actor=learned`.
 defaults:

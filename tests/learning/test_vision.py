@@ -87,17 +87,17 @@ def test_a_vision_request_carries_no_pose_and_true_poses_are_only_training_targe
     assert info["features"]["observation.images.front_close"]["shape"] == [64, 64, 3]
 
 
-def test_auxiliary_targets_are_the_subgoal_objects_pose_relative_to_the_hand(vision_dataset: Path) -> None:
+def test_auxiliary_targets_are_the_subgoal_objects_true_pose(vision_dataset: Path) -> None:
     from learning.lerobot import open_dataset
     from learning.vision_train import aux_of
 
     ds = open_dataset(vision_dataset)
     aux, mask = aux_of(ds)
     assert mask.all()  # every lift_brick subgoal names the brick
-    rel = ds.column("privileged.brick/position") - ds.column("observation.features.jaco_arm/jaco_hand/pinch_site_pos")
-    np.testing.assert_allclose(aux[:, :3], rel, atol=1e-6)
+    np.testing.assert_allclose(aux[:, :3], ds.column("privileged.brick/position"), atol=1e-6)
     lift = np.array([ds.tasks[i] == "lift brick" for i in ds.frames.column("task_index").to_numpy()])
-    assert np.linalg.norm(aux[lift, :2], axis=1).max() < 0.05  # held in the pinch while lifting
+    rel = aux[lift, :3] - ds.column("observation.features.jaco_arm/jaco_hand/pinch_site_pos")[lift]
+    assert np.linalg.norm(rel[:, :2], axis=1).max() < 0.05 and np.ptp(aux[lift, 2]) > 0.1  # lifted, held in the pinch
     np.testing.assert_allclose(aux[:, 3] ** 2 + aux[:, 4] ** 2, 1.0, atol=1e-5)
 
 
