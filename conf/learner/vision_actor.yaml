@@ -7,13 +7,13 @@ defaults:
   - actor
   - _self_
 kind: vision
-steps: 6000
+steps: 4000          # V2 in benchmarks/results/learning_vision.md (20 min on the loaded 2-core machine)
 batch_size: 64
 lr: 1.0e-3
 cameras: null         # dataset video keys (front_close, ...); null: every camera in the dataset
 crop: [32, 16, 96, 96]  # [top, left, height, width] of the image the network sees: the workspace of a 128x128 front_close
 shift: 4              # random-shift augmentation, pixels a side (training only)
-channels: 32
+channels: 16
 keypoints: 32
 hidden: 512
 text_dim: 64
