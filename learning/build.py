@@ -2,10 +2,12 @@
 
 A RUN_DIR may be a sweep dir: every ``recordings/`` folder below it is read. Episodes keep their outcome
 (``success``, ``recovered``, ``recoveries``, ``seed``, ``task_name`` in the episodes table), failed ones included,
-so users filter. ``language=true`` adds lerobot's ``language_persistent`` column (rows of style ``subtask`` and
-``plan`` with the time each became active, and on memory tasks ``memory`` rows: what the loop remembered, from
-when the actor was first given it; ``memory=false`` leaves those out); lerobot 0.4.x refuses that dtype, so it is
-off by default. Videos are
+so users filter. A vision run's true object poses become ``privileged.<object>/…`` columns: training targets
+(the vision actor's auxiliary loss), outside ``observation.*`` and never part of a sample's request.
+``language=true`` adds lerobot's ``language_persistent`` column (rows of style ``subtask`` and ``plan`` with the
+time each became active, and on memory tasks ``memory`` rows: what the loop remembered, from when the actor was
+first given it; ``memory=false`` leaves those out); lerobot 0.4.x refuses that dtype, so it is off by default.
+Videos are
 the slow part: a rerun after a kill keeps the ones already encoded. Progress is shown with rich.
 """
 
@@ -80,6 +82,9 @@ def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = 
             images[lr.IMAGE_PREFIX + name] = value
         else:
             columns[lr.FEATURE_PREFIX + name] = value.reshape(n, -1).astype(np.float32)
+    for key, value in arrays.items():  # true object poses of a vision run: training targets, not request fields
+        if key.startswith("frame/privileged/"):
+            columns[lr.PRIVILEGED_PREFIX + key[len("frame/privileged/") :]] = value.reshape(n, -1).astype(np.float32)
     req = [requests[i] for i in which]
     segment = np.zeros(n, dtype=np.int64)
     for t in range(1, n):
@@ -165,6 +170,7 @@ def build(
     language: bool = False,
     memory: bool = True,
     codec: str = "libx264",
+    pix_fmt: str = "yuv420p",
     data_file_mb: int = 100,
     progress: bool | None = None,
     log: Any = print,
@@ -219,7 +225,12 @@ def build(
             np.concatenate([ep.columns[k] for k in state_keys], axis=1) if state_keys else np.zeros((ep.length, 0), np.float32)
         )
     dims["observation.state"] = sum(dims[k] for k in state_keys)
-    float_keys = ["observation.state", *sorted(k for k in dims if k.startswith(lr.FEATURE_PREFIX)), "action"]
+    float_keys = [
+        "observation.state",
+        *sorted(k for k in dims if k.startswith(lr.FEATURE_PREFIX)),
+        *sorted(k for k in dims if k.startswith(lr.PRIVILEGED_PREFIX)),
+        "action",
+    ]
     names = {
         "observation.state": [f"{k[len(lr.FEATURE_PREFIX) :]}[{i}]" for k in state_keys for i in range(dims[k])],
         "action": list((action_spec or {}).get("names") or [f"a{i}" for i in range(dims.get("action", 0))]),
@@ -258,7 +269,7 @@ def build(
             for cam, frames in ep.images.items():
                 rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
                 if not (out / rel).is_file():
-                    lr.write_video(out / rel, frames, fps, codec)
+                    lr.write_video(out / rel, frames, fps, codec, pix_fmt)
                 row.update(
                     {
                         f"videos/{cam}/chunk_index": i // lr.CHUNKS_SIZE,
@@ -313,7 +324,7 @@ def build(
         "splits": {"train": f"0:{len(episodes)}"},
         "data_path": lr.DATA_PATH,
         "video_path": lr.VIDEO_PATH if cameras else None,
-        "features": lr.feature_info(float_keys, dims, names, cameras, fps, codec, language),
+        "features": lr.feature_info(float_keys, dims, names, cameras, fps, codec, language, pix_fmt),
         "embodiedskills": {
             "state_keys": [k[len(lr.FEATURE_PREFIX) :] for k in state_keys],
             "action_spec": action_spec,
@@ -363,6 +374,7 @@ def build_app(cfg: DictConfig) -> None:
         language=bool(c["language"]),
         memory=bool(c.get("memory", True)),
         codec=str(c["codec"]),
+        pix_fmt=str(c.get("pix_fmt") or "yuv420p"),
         data_file_mb=int(c["data_file_mb"]),
         progress=c.get("progress"),
     )
@@ -392,7 +404,9 @@ def main() -> None:
         return export_main(words[1:], flags)
     if not words or words[0] != "build":
         if "--help" in flags or "-h" in flags:
-            sys.stdout.write("usage: esk dataset build RUN_DIR... out=DIR [language=true [memory=false]] [fps=25] [codec=libx264]\n")
+            sys.stdout.write(
+                "usage: esk dataset build RUN_DIR... out=DIR [language=true [memory=false]] [fps=25] [codec=libx264] [pix_fmt=yuv420p]\n"
+            )
             sys.exit(0)
         die(EXIT_CONFIG, "esk: config error: dataset: expected a subcommand; usage: esk dataset build RUN_DIR... out=DIR")
     sys.argv = run_dir_argv(prog, flags, words[1:])
