@@ -52,8 +52,14 @@ class SkillClock:
         self.loop, self.own, self._runtime, self._depth = loop, 0.0, 0.0, 0
         for skill in loop.compiled.skills.values():
             object.__setattr__(skill, "fn", self._skill(skill.fn))
-        for name in ("write", "act"):
-            setattr(Episode, name, self._runtime_call(getattr(Episode, name)))
+        self._originals = {name: getattr(Episode, name) for name in ("write", "act")}
+        for name, method in self._originals.items():
+            setattr(Episode, name, self._runtime_call(method))
+
+    def close(self) -> None:
+        """Put ``Episode`` back as it was (the next task's clock wraps the originals, not this clock's wrappers)."""
+        for name, method in self._originals.items():
+            setattr(Episode, name, method)
 
     def _components(self) -> float:
         timers = self.loop.timers
@@ -182,6 +188,7 @@ def main() -> None:
             print(
                 f"{task:18s} {med['steps']:6.0f} {med['bare'] * 1e3:9.1f} {med['loop'] * 1e3:9.1f} {ratio:9.3f}x {runtime:12.3f}x {python:12.3f}x {wins:4.0f}/{args.seeds}"
             )
+            clock.close()
             c.env.close()
 
 
