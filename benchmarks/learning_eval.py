@@ -28,6 +28,15 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from engine import build_loop, compose, load_all, validate_config
 
+SKIP4_TOL_WIDE = [
+    "loop.skills.recover.params.strategies.budget_exhausted=skip",
+    "loop.budgets.chunks_per_subgoal=4",
+    "verifier.tolerances.xy=0.018",
+    "verifier.tolerances.hover_yaw=0.4",
+    "verifier.tolerances.fine_xy=0.012",
+    "verifier.tolerances.fine_z=0.012",
+    "verifier.tolerances.yaw=0.25",
+]
 #: Loop settings a learned actor may need (calibrated on training seeds, never on evaluation seeds).
 VARIANTS: dict[str, list[str]] = {
     "default": [],
@@ -38,15 +47,9 @@ VARIANTS: dict[str, list[str]] = {
     # half-length chunks (verified twice as often: a subgoal done mid-chunk wastes less time), same steps per subgoal
     "skip8_h8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8", "actor.horizon=8"],
     # skip_on_budget_4 with the oracle's tolerances widened (verifier.tolerances; the defaults fit the expert's ~2 mm)
-    "skip4_tol_wide": [
-        "loop.skills.recover.params.strategies.budget_exhausted=skip",
-        "loop.budgets.chunks_per_subgoal=4",
-        "verifier.tolerances.xy=0.018",
-        "verifier.tolerances.hover_yaw=0.4",
-        "verifier.tolerances.fine_xy=0.012",
-        "verifier.tolerances.fine_z=0.012",
-        "verifier.tolerances.yaw=0.25",
-    ],
+    "skip4_tol_wide": SKIP4_TOL_WIDE,
+    # the same, and a missed grasp re-approaches (regrasp: approach..grasp again) instead of closing again in place
+    "skip4_tol_wide_regrasp": [*SKIP4_TOL_WIDE, "+loop.skills.recover.params.strategies.grasp_failed=regrasp"],
     # the paper's four-way ablation (§5.5), each a config group; no_subtask takes --task-checkpoint (an actor
     # trained with learner.conditioning=task on the same data: the subgoal is neither shown nor learned)
     "full": ["ablation=full"],

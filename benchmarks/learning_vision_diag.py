@@ -57,10 +57,14 @@ def main() -> None:
     inner_act = actor.act
 
     def spy(request: Any) -> Any:
-        images, x, sub, task = actor.inputs(request)
-        with torch.no_grad():
-            _, aux = actor.net(torch.from_numpy(images), torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
-        est = aux[0].numpy() * actor.norm["x_std"] + actor.norm["x_mean"]
+        if hasattr(actor, "perception"):  # learner=vision_policy: its perception's estimate
+            pos, yaw, _ = actor.estimate(request)
+            est = V.aux_targets(pos, yaw)[0]
+        else:
+            images, x, sub, task = actor.inputs(request)
+            with torch.no_grad():
+                _, aux = actor.net(torch.from_numpy(images), torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+            est = aux[0].numpy() * actor.norm["x_std"] + actor.norm["x_mean"]
         obj, _ = F.roles(request.subgoal.text, [s.text for s in request.plan], request.subgoal_index)
         body = env.world().objects.get(obj)
         if body is not None:

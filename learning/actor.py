@@ -36,7 +36,6 @@ class LearnedActor:
         import torch
 
         from learning import checkpoint as ck
-        from learning.model import ActorNet
 
         tensors, config = ck.load(path)
         if config.get("format") != "embodiedskills.learned_actor":
@@ -54,15 +53,11 @@ class LearnedActor:
             from learning.vision_actor import VisionActor
 
             return VisionActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
-        net = ActorNet(
-            config["feat_dim"],
-            len(config["vocab"]),
-            config["action_dim"],
-            config["chunk"],
-            hidden=config["hidden"],
-            layers=config["layers"],
-            text_dim=config["text_dim"],
-        )
+        if config.get("kind") == "vision_policy":
+            from learning.vision_policy import VisionPolicyActor
+
+            return VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
+        net = actor_net(config)
         norm = load_weights(net, tensors, Path(path))
         return cls(net, config, norm, horizon)
 
@@ -104,6 +99,14 @@ class LearnedActor:
         actions = to_chunk(y, self.norm, request, self.horizon)
         self.seconds.append(time.perf_counter() - t0)
         return actions
+
+
+def actor_net(config: dict[str, Any]) -> Any:
+    """The features network a checkpoint's config describes (weights not loaded)."""
+    from learning.model import ActorNet
+
+    keys = ("hidden", "layers", "text_dim")
+    return ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **{k: config[k] for k in keys})
 
 
 def load_weights(net: Any, tensors: dict[str, Any], path: Path) -> dict[str, np.ndarray]:

@@ -60,12 +60,21 @@ def request_rows(ds: LeRobotDataset) -> dict[str, Any]:
     }
 
 
-def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, conditioning: str = "subgoal") -> Samples:
+def build_samples(
+    ds: LeRobotDataset,
+    state_keys: list[str],
+    vocab: F.Vocab,
+    conditioning: str = "subgoal",
+    object_readings: dict[str, np.ndarray] | None = None,
+) -> Samples:
     """Features for every frame, computed in groups of frames that share (task, plan, subgoal).
 
     ``conditioning="task"`` builds the *w/o Subtask* ablation's samples: the text is the instruction, and
     neither the subgoal, its index nor the chunks spent on it are shown (what the loop's ``conditioning: task``
     gives an actor).
+
+    ``object_readings`` (``position`` (N, 3), ``orientation`` (N, 4), one row per frame) fill the subgoal object's
+    slot where the observations have none: the vision policy's estimates from pixels (:mod:`learning.vision_policy`).
     """
     req = request_rows(ds)
     if conditioning == "task":
@@ -83,6 +92,8 @@ def build_samples(ds: LeRobotDataset, state_keys: list[str], vocab: F.Vocab, con
         r = np.asarray(rows)
         obs = {k: v[r] for k, v in cols.items() if not np.isnan(v[r[0]]).any()}
         obj, target = F.task_roles(json.loads(plan)) if conditioning == "task" else F.roles(subgoal, json.loads(plan), index)
+        if object_readings is not None and obj is not None:
+            obs.update({f"{obj}/{k}": v[r] for k, v in object_readings.items()})
         feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r])
     subgoal_ids = np.stack([vocab.ids(s, 8) for s in req["subgoal"]]) if n else np.zeros((0, 8), np.int64)
     task_ids = np.stack([vocab.ids(t, 8) for t in req["task"]]) if n else np.zeros((0, 8), np.int64)

@@ -1,8 +1,9 @@
 """``esk train learner=actor data=DIR``: train a learned actor on a LeRobot dataset written by ``esk dataset build``.
 
-Two kinds share one loop (:func:`fit`): the features actor (``learner=actor``, :func:`features_job`) and the vision
+Three kinds share one loop (:func:`fit`): the features actor (``learner=actor``, :func:`features_job`), the vision
 actor (``learner=vision_actor``, :func:`learning.vision_train.vision_job`: camera image + proprioception + subgoal
-text, no object poses).
+text, no object poses) and the vision policy (``learner=vision_policy``, :mod:`learning.vision_policy`: a vision
+actor's pose estimate read by a features head).
 
 Seeded; a rich progress display; TensorBoard event files (``tb/``) and a PNG loss curve (``loss.png``);
 checkpoints (``checkpoint/``: model.safetensors + config.json, atomic) every ``learner.checkpoint_every``
@@ -176,7 +177,7 @@ def masked_l1(pred: Any, labels: np.ndarray, mask: np.ndarray) -> Any:
     return ((pred - torch.from_numpy(labels)).abs() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
 
 
-KINDS = ("features", "vision")
+KINDS = ("features", "vision", "vision_policy")
 
 
 def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress: bool | None = None, log: Any = print) -> dict[str, Any]:
@@ -192,6 +193,10 @@ def train(learner: dict[str, Any], data: str, out: Path, seed: int = 0, progress
         from learning.vision_train import vision_job
 
         job = vision_job(learner, data, seed, log)
+    elif kind == "vision_policy":
+        from learning.vision_policy import vision_policy_job
+
+        job = vision_policy_job(learner, data, seed, log)
     else:
         job = features_job(learner, data, seed, log)
     return fit(job, learner, out, seed, progress, log, t_start)

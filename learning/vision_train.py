@@ -53,20 +53,26 @@ def refuse_poses(ds: LeRobotDataset, state_keys: list[str]) -> None:
         )
 
 
+def episode_images(ds: LeRobotDataset, cameras: list[str], episode: int, box: list[int], margin: int) -> np.ndarray:
+    """One episode's frames, cropped (with the shift margin): (frames, 3·cameras, h + 2m, w + 2m) uint8."""
+    ep = ds.episodes.to_pydict()
+    n = ep["dataset_to_index"][episode] - ep["dataset_from_index"][episode]
+    parts = []
+    for cam in cameras:
+        frames = ds.video(cam, episode)
+        if len(frames) != n:
+            raise ConfigError(str(ds.root / "videos" / cam), f"episode {episode}: {len(frames)} video frames for {n} dataset frames")
+        parts.append(V.crop(frames, box, margin))
+    return np.concatenate(parts, axis=1)
+
+
 def decode_images(ds: LeRobotDataset, cameras: list[str], episodes: np.ndarray, box: list[int], margin: int) -> np.ndarray:
-    """Every chosen episode's frames, cropped (with the shift margin): (N_frames, 3·cameras, h + 2m, w + 2m) uint8."""
+    """Every chosen episode's frames at their dataset rows (zeros elsewhere): (N_frames, 3·cameras, h + 2m, w + 2m) uint8."""
     h, w = box[2], box[3]
     out = np.zeros((ds.frames.num_rows, 3 * len(cameras), h + 2 * margin, w + 2 * margin), dtype=np.uint8)
     ep = ds.episodes.to_pydict()
     for e in episodes.tolist():
-        lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
-        parts = []
-        for cam in cameras:
-            frames = ds.video(cam, e)
-            if len(frames) != hi - lo:
-                raise ConfigError(str(ds.root / "videos" / cam), f"episode {e}: {len(frames)} video frames for {hi - lo} dataset frames")
-            parts.append(V.crop(frames, box, margin))
-        out[lo:hi] = np.concatenate(parts, axis=1)
+        out[ep["dataset_from_index"][e] : ep["dataset_to_index"][e]] = episode_images(ds, cameras, e, box, margin)
     return out
 
 

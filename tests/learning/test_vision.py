@@ -132,6 +132,65 @@ def test_vision_actor_trains_loads_and_runs_an_episode_without_poses(
     assert summary["actor"] == "learned" and summary["episodes"][0]["chunks"] >= 1
 
 
+def test_vision_policy_reads_the_perceptions_estimate_and_runs_without_poses(
+    vision_trained: Path, vision_dataset: Path, tmp_path: Path, collect_run: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """learner=vision_policy: the vision actor's pose estimate in a features head's object slot, one checkpoint."""
+    import shutil
+
+    from engine import ConfigError
+    from learning import vision_policy as VP
+    from learning.actor import LearnedActor
+    from learning.train import train
+
+    learner = {
+        **TINY_VISION,
+        "kind": "vision_policy",
+        "hidden": 32,
+        "layers": 2,
+        "pose_noise": 0.003,
+        "yaw_noise": 0.05,
+        "noise_copies": 2,
+        "outlier_fraction": 0.5,
+        "outlier_noise": 0.03,
+    }
+    with pytest.raises(ConfigError, match="learner.perception"):
+        train({**learner, "perception": None}, str(vision_dataset), tmp_path / "none", progress=False, log=lambda m: None)
+    perception = tmp_path / "perception"
+    shutil.copytree(vision_trained / "checkpoint", perception)
+    out = tmp_path / "policy"
+    train({**learner, "perception": str(perception)}, str(vision_dataset), out, seed=0, progress=False, log=lambda m: None)
+    cfg = json.loads((out / "checkpoint" / "config.json").read_text())
+    assert cfg["kind"] == "vision_policy" and cfg["perception"]["kind"] == "vision" and cfg["perception_xy_mm_median"] > 0
+    shutil.rmtree(perception)  # the checkpoint carries the perception's weights
+    actor = LearnedActor.load(out / "checkpoint")
+    assert isinstance(actor, VP.VisionPolicyActor) and actor.needs_world is False
+    from engine.types import ActRequest, Plan
+
+    plan = Plan.from_texts(["approach brick", "lift brick"])
+    obs = {k: np.zeros(1) for k in actor.state_keys} | {"front_close": np.zeros((64, 64, 3), np.uint8), "brick/position": np.zeros(3)}
+    with pytest.raises(ConfigError, match=r"brick/position.*must not see object poses"):
+        actor.act(ActRequest("lift the brick", plan.subgoals[0], obs, 16, plan=plan.subgoals, task="lift_brick"))
+    estimates: list[Any] = []
+    original = VP.Perception.estimate
+
+    def spy(self: Any, images: Any, *args: Any) -> Any:
+        estimates.append(original(self, images, *args))
+        return estimates[-1]
+
+    monkeypatch.setattr(VP.Perception, "estimate", spy)
+    seen: list[Any] = []
+    act = VP.VisionPolicyActor.act
+    monkeypatch.setattr(VP.VisionPolicyActor, "act", lambda self, request: seen.append(dict(request.observation)) or act(self, request))
+    collect_run(
+        tmp_path / "r",
+        ["task=lift_brick", "run.episodes=1", "seed=100000", "actor=learned", f"actor.checkpoint={out / 'checkpoint'}", *VISION_ENV],
+    )
+    assert estimates and len(estimates) == len(seen)
+    assert all(pos.shape == (1, 3) and np.isfinite(pos).all() for pos, _ in estimates)
+    assert all({k for k in obs if not k.startswith(PROPRIO)} == {"front_close"} for obs in seen)
+
+
 def _one_line_exit2(proc: Any, *needles: str) -> None:
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

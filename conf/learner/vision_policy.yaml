@@ -1,0 +1,16 @@
+# The vision policy (learning/vision_policy.py): a vision actor's pose estimate from pixels, read by the features
+# actor's head. `perception` is a `learner=vision_actor` checkpoint (trained with aux_weight > 0); its weights are
+# copied into this checkpoint. The head trains on the frozen perception's estimates of the training frames, plus
+# `noise_copies - 1` noisy copies (pose_noise metres, yaw_noise radians) so it tolerates the errors of unseen frames.
+# Train on the same camera dataset as the perception; deploy like any vision actor (`env.vision=true`, `actor=learned`).
+defaults:
+  - actor
+  - _self_
+kind: vision_policy
+perception: ???       # DIR/checkpoint of `esk train learner=vision_actor`
+steps: 8000
+pose_noise: 0.003
+yaw_noise: 0.05
+outlier_fraction: 0.0   # a share of the noisy rows gets outlier_noise (metres) instead, and 4x the yaw noise
+outlier_noise: 0.03
+noise_copies: 4

@@ -1,0 +1,276 @@
+"""The vision policy (``learner=vision_policy``): a pose estimated from pixels, read by the features actor's head.
+
+Two stages, each trained on what it is given when deployed:
+
+1. *perception*: a ``learner=vision_actor`` checkpoint. Its auxiliary head estimates the subgoal object's pose (world
+   position, grasp-axis yaw) from the camera image alone, its feature maps FiLM-conditioned on the subgoal's words.
+2. *policy*: the features actor's network (:class:`learning.model.ActorNet`) over :func:`learning.features.encode` of
+   the proprioception with that estimate in the object's slot (no velocity: one frame shows none). It is trained on
+   the frozen perception's estimates of the training frames, with noise added (``learner.pose_noise``,
+   ``learner.yaw_noise``; a share ``learner.outlier_fraction`` of the rows gets ``learner.outlier_noise``) so that
+   it tolerates the larger errors of frames it has not seen: in closed loop, a lifted brick leaves the views the
+   perception was trained on and its estimate drifts by centimetres.
+
+The deployed actor's inputs are those of any vision actor: camera image(s), proprioception, subgoal text, its index
+and chunks spent, task name (:func:`learning.vision.check_inputs` refuses anything else). The pose estimate never
+leaves the actor. The checkpoint is self-contained: the perception's weights travel in it (``perception.*``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from engine import ConfigError, InfraFailure
+from learning import features as F
+from learning import vision as V
+from learning.actor import LearnedActor, actor_net, load_weights, to_chunk
+from learning.lerobot import FEATURE_PREFIX, IMAGE_PREFIX
+from learning.train import Job, base_config, masked_l1, split_episodes, vocabulary
+
+PREFIX = "perception."
+
+
+class Perception:
+    """A vision actor's auxiliary head, used as a pose estimator: pixels (+ the subgoal's words) → object pose."""
+
+    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray]) -> None:
+        self.net, self.config, self.norm = net, config, norm
+        self.vocab = F.Vocab(config["vocab"][2:])
+        self.state_keys = list(config["state_keys"])
+        self.cameras = list(config["cameras"])
+        self.crop = [int(v) for v in config["crop"]]
+
+    @classmethod
+    def from_tensors(cls, tensors: dict[str, Any], config: dict[str, Any], where: Path) -> Perception:
+        """Build the vision net of ``config`` from ``tensors`` (``net.*`` and ``norm.*`` keys)."""
+        from learning.vision_model import VisionActorNet
+
+        if config.get("kind") != "vision" or not float(config.get("aux_weight", 0)):
+            raise ConfigError(str(where), "kind: the perception must be a vision_actor checkpoint trained with aux_weight > 0")
+        dims = {k: int(config[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
+        net = VisionActorNet(
+            len(config["cameras"]), config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **dims
+        )
+        return cls(net, config, load_weights(net, tensors, where))
+
+    @classmethod
+    def load(cls, path: str | Path) -> Perception:
+        """A ``learner=vision_actor`` checkpoint dir."""
+        from learning import checkpoint as ck
+
+        if str(path) in ("", "None", "???"):
+            raise ConfigError("learner.perception", "missing", hint="learner.perception=DIR/checkpoint of `esk train learner=vision_actor`")
+        tensors, config = ck.load(path)
+        return cls.from_tensors(tensors, config, Path(path))
+
+    def estimate(
+        self,
+        images: np.ndarray,
+        state: dict[str, np.ndarray],
+        subgoals: list[str],
+        tasks: list[str],
+        subgoal_index: np.ndarray,
+        chunks: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(position (N, 3), yaw (N,)) of each frame's subgoal object from its cropped images (N, 3·cameras, h, w)."""
+        import torch
+
+        x = F.encode(state, self.state_keys, None, None, subgoal_index, chunks)
+        x = ((x - self.norm["f_mean"]) / self.norm["f_std"]).astype(np.float32)
+        sub = np.stack([self.vocab.ids(s, 8) for s in subgoals])
+        task = np.stack([self.vocab.ids(t, 8) for t in tasks])
+        with torch.no_grad():
+            _, aux = self.net(torch.from_numpy(images), torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+        est = aux.numpy() * self.norm["x_std"] + self.norm["x_mean"]
+        return est[:, :3].astype(np.float64), np.arctan2(est[:, 3], est[:, 4]) / 2.0
+
+
+def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
+    """An object's slot readings from a pose: ``position`` and a z-axis ``orientation`` quaternion (w, x, y, z)."""
+    yaw = np.asarray(yaw, dtype=np.float64).reshape(-1)
+    quat = np.zeros((len(yaw), 4))
+    quat[:, 0], quat[:, 3] = np.cos(yaw / 2), np.sin(yaw / 2)
+    return {"position": np.asarray(position, dtype=np.float64).reshape(-1, 3), "orientation": quat}
+
+
+def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The perception's estimates for every frame of ``episodes`` (zeros elsewhere), one episode decoded at a time."""
+    from learning.samples import request_rows
+    from learning.vision_train import episode_images
+
+    n = ds.frames.num_rows
+    pos, yaw = np.zeros((n, 3)), np.zeros(n)
+    req = request_rows(ds)
+    state = {k: ds.column(FEATURE_PREFIX + k) for k in perception.state_keys}
+    ep = ds.episodes.to_pydict()
+    cams = [IMAGE_PREFIX + c for c in perception.cameras]
+    t0 = time.perf_counter()
+    for i, e in enumerate(episodes.tolist()):
+        lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
+        images = episode_images(ds, cams, e, perception.crop, 0)
+        for a in range(lo, hi, 256):
+            b = min(a + 256, hi)
+            pos[a:b], yaw[a:b] = perception.estimate(
+                images[a - lo : b - lo],
+                {k: v[a:b] for k, v in state.items()},
+                req["subgoal"][a:b],
+                req["task"][a:b],
+                req["subgoal_index"][a:b],
+                req["chunks_on_subgoal"][a:b],
+            )
+        if (i + 1) % 50 == 0:
+            log(f"perception: {i + 1}/{len(episodes)} episodes estimated ({time.perf_counter() - t0:.0f}s)")
+    return pos, yaw
+
+
+def check_dataset(ds: Any, perception: Perception, where: str) -> None:
+    """The dataset has the perception's cameras at its image size (and, like any vision dataset, no pose)."""
+    from learning.vision_train import refuse_poses
+
+    refuse_poses(ds, list(ds.info.get("embodiedskills", {}).get("state_keys") or []))
+    for c in perception.cameras:
+        feature = ds.info["features"].get(IMAGE_PREFIX + c)
+        if feature is None or list(feature["shape"]) != list(perception.config["image_shape"]):
+            raise ConfigError(
+                where,
+                f"camera {c}: the dataset's {feature and feature['shape']} is not the perception's {perception.config['image_shape']}",
+            )
+
+
+def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
+    """Samples (features of the estimated pose, several noisy copies), the features head and its masked L1."""
+    import torch
+
+    from learning.lerobot import open_dataset
+    from learning.model import ActorNet
+    from learning.samples import build_samples, chunk_labels
+    from learning.vision_train import aux_of
+
+    if str(learner.get("conditioning", "subgoal")) != "subgoal":
+        raise ConfigError("learner.conditioning", f"{learner.get('conditioning')!r}: the vision policy is conditioned on the subgoal only")
+    perception = Perception.load(learner.get("perception") or "")
+    ds = open_dataset(data)
+    check_dataset(ds, perception, "learner.perception")
+    state_keys = list(ds.info.get("embodiedskills", {}).get("state_keys") or [])
+    vocab = vocabulary(ds)
+    train_eps, eval_eps = split_episodes(ds, learner, seed)
+    t0 = time.perf_counter()
+    pos, yaw = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log)
+    truth, seen = aux_of(ds)
+    eval_rows_all = np.flatnonzero(np.isin(ds.frames.column("episode_index").to_numpy(), eval_eps))
+    rows = eval_rows_all[seen[eval_rows_all] > 0]
+    err_mm = float(1000 * np.median(np.linalg.norm(pos[rows, :2] - truth[rows, :2], axis=1))) if len(rows) else float("nan")
+    log(
+        f"perception: estimated {len(train_eps) + len(eval_eps)} episodes in {time.perf_counter() - t0:.0f}s; held-out xy error {err_mm:.1f} mm"
+    )
+    rng = np.random.default_rng(seed + 3)
+    copies = max(1, int(learner["noise_copies"]))
+    feats_by_copy = []
+    s = None
+    for c in range(copies):  # copy 0 is the estimate itself; the others add noise, some of it large (outliers)
+        p, y = pos.copy(), yaw.copy()
+        if c:
+            far = rng.random(len(p)) < float(learner["outlier_fraction"])
+            sigma = np.where(far, float(learner["outlier_noise"]), float(learner["pose_noise"]))[:, None]
+            p += rng.normal(0.0, 1.0, p.shape) * sigma
+            y += rng.normal(0.0, float(learner["yaw_noise"]), y.shape) * np.where(far, 4.0, 1.0)
+        s = build_samples(ds, state_keys, vocab, object_readings=readings(p, y))
+        feats_by_copy.append(s.feats)
+    assert s is not None
+    train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
+    eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
+    f_mean, f_std = feats_by_copy[0][train_rows].mean(0), np.maximum(feats_by_copy[0][train_rows].std(0), 1e-3)
+    a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
+    feats_t = torch.from_numpy(np.stack([((f - f_mean) / f_std).astype(np.float32) for f in feats_by_copy]))
+    actions = ((s.actions - a_mean) / a_std).astype(np.float32)
+    H, D = int(learner["chunk"]), actions.shape[1]
+    torch.manual_seed(seed)
+    dims = {k: int(learner[k]) for k in ("hidden", "layers", "text_dim")}
+    net = ActorNet(feats_t.shape[2], len(vocab.tokens), D, H, **dims)
+    config = {
+        **base_config("vision_policy", learner, ds, data, seed, vocab, train_eps, eval_eps),
+        "action_dim": D,
+        **dims,
+        "feat_dim": int(feats_t.shape[2]),
+        "cameras": perception.cameras,
+        "image_shape": list(perception.config["image_shape"]),
+        "perception": perception.config,
+        "perception_xy_mm_median": err_mm,
+        "train_frames": len(train_rows),
+    }
+    sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
+    pick = np.random.default_rng(seed + 4)
+
+    def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
+        labels, mask = chunk_labels(actions, s.segment_end, rows, H)
+        copy = torch.from_numpy(pick.integers(0, copies, len(rows)) if train else np.zeros(len(rows), np.int64))
+        r = torch.from_numpy(rows)
+        return masked_l1(net(feats_t[copy, r], sub_t[r], task_t[r]), labels, mask)
+
+    norm: dict[str, Any] = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
+    norm.update({f"{PREFIX}net.{k}": v.numpy() for k, v in perception.net.state_dict().items()})
+    norm.update({f"{PREFIX}norm.{k}": v for k, v in perception.norm.items()})
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "perception"))
+
+
+class VisionPolicyActor(LearnedActor):
+    """``act(request) -> (H, D)``: the perception's pose estimate in the object's slot, then the features head."""
+
+    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int, perception: Perception) -> None:
+        super().__init__(net, config, norm, horizon)
+        self.perception = perception
+        self.cameras = perception.cameras
+
+    @classmethod
+    def from_checkpoint(cls, tensors: dict[str, Any], config: dict[str, Any], path: Path, *, horizon: int, env: Any) -> VisionPolicyActor:
+        """Both stages from one checkpoint; refuse an env whose observations would carry object poses."""
+        from learning.vision_actor import check_env
+
+        if env is not None:
+            check_env(env, config)
+        where = path if path.is_dir() else path.parent
+        inner = {k[len(PREFIX) :]: v for k, v in tensors.items() if k.startswith(PREFIX)}
+        perception = Perception.from_tensors(inner, config["perception"], where)
+        net = actor_net(config)
+        return cls(net, config, load_weights(net, tensors, where), horizon, perception)
+
+    def estimate(self, request: Any) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """(position (1, 3), yaw (1,)) the perception sees for the subgoal's object, and the request's proprioception."""
+        obs = request.observation
+        V.check_inputs(obs, self.state_keys, self.cameras, "actor.checkpoint")
+        p = self.perception
+        images = np.concatenate([V.crop(np.asarray(obs[c])[None], p.crop) for c in self.cameras], axis=1)
+        text = request.subgoal.text if request.subgoal is not None else request.instruction
+        state = {k: np.asarray(obs[k])[None] for k in set(self.state_keys) | set(p.state_keys)}
+        index, chunks = np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal])
+        try:
+            pos, yaw = p.estimate(images, state, [text], [request.task], index, chunks)
+        except KeyError as e:
+            raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
+        return pos, yaw, state
+
+    def act(self, request: Any) -> np.ndarray:
+        """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
+        import torch
+
+        t0 = time.perf_counter()
+        pos, yaw, seen = self.estimate(request)
+        text = request.subgoal.text if request.subgoal is not None else request.instruction
+        obj, target = F.roles(text if request.subgoal is not None else None, [s.text for s in request.plan], request.subgoal_index)
+        if obj is not None:
+            seen.update({f"{obj}/{k}": v for k, v in readings(pos, yaw).items()})
+        try:
+            x = F.encode(seen, self.state_keys, obj, target, np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal]))
+        except KeyError as e:
+            raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
+        x = ((x - self.norm["f_mean"]) / self.norm["f_std"]).astype(np.float32)
+        sub, task = self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None]
+        with torch.no_grad():
+            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+        actions = to_chunk(y[0].numpy(), self.norm, request, self.horizon)
+        self.seconds.append(time.perf_counter() - t0)
+        return actions
