@@ -24,23 +24,35 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=["lift_brick"])
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--out", default=str(RESULTS / "agentic_all_learned.json"))
+    ap.add_argument("--override", nargs="*", default=[], help="config overrides for every row (the loop the actor was calibrated with)")
+    ap.add_argument(
+        "--oracle-override", nargs="*", default=[], help="overrides for the rows with the oracle verifier only (its tolerances)"
+    )
+    ap.add_argument("--rows", nargs="+", default=["oracle", "verifier", "all", "expert"], choices=["oracle", "verifier", "all", "expert"])
     a = ap.parse_args()
     m = Path(a.models)
     actor = ["actor=learned", f"actor.checkpoint={a.actor}"]
     ver = ["verifier=learned", f"verifier.checkpoint={m / 'verifier' / 'checkpoint'}"]
     sch = ["scheduler=learned", f"scheduler.checkpoint={m / 'scheduler' / 'checkpoint'}"]
     seeds = list(range(100000, 100000 + a.episodes))
-    out: dict = {"actor": a.actor, "models": a.models, "seeds": [seeds[0], seeds[-1]]}
+    out: dict = {
+        "actor": a.actor,
+        "models": a.models,
+        "seeds": [seeds[0], seeds[-1]],
+        "override": a.override,
+        "oracle_override": a.oracle_override,
+    }
     for task in a.tasks:
         rows = {
-            "learned actor, oracle verifier, rule scheduler": [*actor],
-            "learned actor + learned verifier": [*actor, *ver],
-            "learned actor + learned verifier + learned scheduler (all learned, template planner)": [*actor, *ver, *sch],
-            "expert actor + learned verifier + learned scheduler": [*ver, *sch],
+            "oracle": ("learned actor, oracle verifier, rule scheduler", [*actor, *a.oracle_override]),
+            "verifier": ("learned actor + learned verifier", [*actor, *ver]),
+            "all": ("learned actor + learned verifier + learned scheduler (all learned, template planner)", [*actor, *ver, *sch]),
+            "expert": ("expert actor + learned verifier + learned scheduler", [*ver, *sch]),
         }
-        out[task] = {}
-        for name, overrides in rows.items():
-            out[task][name] = closed_loop([f"task={task}", *overrides], seeds)
+        out[task] = out.get(task, {})
+        for key in a.rows:
+            name, overrides = rows[key]
+            out[task][name] = closed_loop([f"task={task}", *overrides, *a.override], seeds)
             print(task, name, out[task][name], flush=True)
             write_json(Path(a.out), out)
 
