@@ -28,15 +28,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from engine import build_loop, compose, load_all, validate_config
 
-SKIP4_TOL_WIDE = [
-    "loop.skills.recover.params.strategies.budget_exhausted=skip",
-    "loop.budgets.chunks_per_subgoal=4",
+#: A spent chunk budget skips the subgoal, 4 chunks per subgoal (model A's calibration).
+SKIP4 = ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=4"]
+#: The oracle's tolerances widened (verifier.tolerances; the defaults fit the expert's ~2 mm); the oracle's only.
+TOL_WIDE = [
     "verifier.tolerances.xy=0.018",
     "verifier.tolerances.hover_yaw=0.4",
     "verifier.tolerances.fine_xy=0.012",
     "verifier.tolerances.fine_z=0.012",
     "verifier.tolerances.yaw=0.25",
 ]
+SKIP4_TOL_WIDE = [*SKIP4, *TOL_WIDE]
 #: Loop settings a learned actor may need (calibrated on training seeds, never on evaluation seeds).
 VARIANTS: dict[str, list[str]] = {
     "default": [],
@@ -59,6 +61,12 @@ VARIANTS: dict[str, list[str]] = {
     # conf/ablation/one_chunk.yaml sets `verifier.chunks: {}`, which Hydra *merges* into schedule.yaml's per-verb
     # table instead of clearing it, so `one_chunk` still gives approach 3 chunks, grasp 2…; this deletes the table
     "one_chunk_strict": ["ablation=one_chunk", "~verifier.chunks"],
+    # the four-way ablation in the suite model's calibrated loop (skip4_tol_wide); the schedule verifier of w/o Verify
+    # and one chunk has no tolerances, so those rows take the budget handling only
+    "full_cal": ["ablation=full", *SKIP4_TOL_WIDE],
+    "no_verify_cal": ["ablation=no_verify", *SKIP4],
+    "no_subtask_cal": ["ablation=no_subtask", *SKIP4_TOL_WIDE],
+    "one_chunk_cal": ["ablation=one_chunk", *SKIP4],
 }
 
 
@@ -148,7 +156,7 @@ def main() -> None:
         for variant in args.variants:
             if any(r["task"] == task and r["variant"] == variant for r in results):
                 continue
-            ckpt = args.task_checkpoint if variant == "no_subtask" and args.task_checkpoint else args.checkpoint
+            ckpt = args.task_checkpoint if variant.startswith("no_subtask") and args.task_checkpoint else args.checkpoint
             r = run_task(ckpt, task, variant, range(args.start, args.start + args.seeds), args.override)
             results.append(r)
             print(f"{task} {variant}: {r['successes']}/{r['episodes']} ({r['wall_s']}s)", flush=True)
