@@ -57,7 +57,7 @@ hydra:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}   # give a fixed dir to resume an interrupted sweep
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${esk_dirname:${hydra.job.override_dirname}}   # one path component, shortened when long (engine/app/rundir.py)
   help:
     app_name: esk
     header: "esk — EmbodiedSkills: a guarded, YAML-declared agent loop over low-level policies"

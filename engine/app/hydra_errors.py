@@ -190,9 +190,10 @@ def _compose_once() -> None:
 
 def install() -> None:
     """Route Hydra's error reporting through :func:`run_and_report` (pinned to hydra-core 1.3); compose once."""
-    from engine.app import config_guard
+    from engine.app import config_guard, rundir
 
     config_guard.install()
+    rundir.register_resolver()
     _compose_once()
     import hydra._internal.hydra as hydra_core
     import hydra._internal.utils as hydra_utils

@@ -11,6 +11,9 @@
 
 A different config (another :func:`config_hash`) in a dir that holds episodes is refused, and so is
 ``run.resume=false`` there: choose a new ``hydra.run.dir``.
+
+A sweep point's dir is named by its overrides (``hydra.sweep.subdir: ${esk_dirname:${hydra.job.override_dirname}}``),
+so that a rerun of the sweep finds it; :func:`sweep_dirname` keeps that name one valid path component.
 """
 
 from __future__ import annotations
@@ -26,9 +29,34 @@ from typing import IO, Any
 
 from engine.errors import ConfigError
 
+#: Longest sweep dir name kept whole (a file system allows 255 bytes a path component).
+MAX_DIRNAME = 160
+
 SUMMARY = "summary.json"
 ROWS = "episodes.jsonl"
 LOCK = ".esk.lock"
+
+
+def sweep_dirname(overrides: str) -> str:
+    """A sweep point's dir name from its overrides: one path component (``/`` in a value, a checkpoint path, becomes
+    ``%2F``), and a name over :data:`MAX_DIRNAME` bytes keeps its start plus a hash of the whole. Stable: a rerun of
+    the sweep finds the same dirs."""
+    name = overrides.replace("%", "%25").replace(os.sep, "%2F") or "default"
+    if len(name.encode()) <= MAX_DIRNAME:
+        return name
+    digest = hashlib.sha256(name.encode()).hexdigest()[:16]
+    return name.encode()[: MAX_DIRNAME - 17].decode(errors="ignore") + "-" + digest
+
+
+def register_resolver() -> None:
+    """``esk_dirname`` for the config (idempotent)."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("esk_dirname"):
+        OmegaConf.register_new_resolver("esk_dirname", sweep_dirname)
+
+
+register_resolver()  # at import: a launcher's worker resolves hydra.sweep.subdir after importing the task function
 
 
 def config_hash(resolved: dict[str, Any]) -> str:

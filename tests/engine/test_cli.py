@@ -167,3 +167,31 @@ def test_submitit_launcher_runs_the_same_sweep(tmp_path: Path) -> None:
     assert code == 0, err
     summaries = sorted(tmp_path.rglob("summary.json"))
     assert [json.loads(p.read_text())["seed"] for p in summaries] == [0, 1]
+
+
+def test_a_sweep_point_with_long_or_path_overrides_gets_one_short_dir(tmp_path: Path) -> None:
+    """Many overrides (or a checkpoint path) made a sweep point's dir name one path component over 255 bytes: OSError."""
+    from engine.app.rundir import MAX_DIRNAME, sweep_dirname
+
+    strategies = "loop.skills.recover.params.strategies"
+    many = [f"{strategies}.{code}=retry" for code in ("budget_exhausted", "no_progress", "chunk_rejected", "actor_unavailable", "default")]
+    args = [
+        ESK,
+        "run",
+        "-m",
+        *TOY,
+        "seed=0,1",
+        *many,
+        "loop.budgets.chunks_per_subgoal=5",
+        f"hydra.sweep.dir={tmp_path}",
+        "hydra/launcher=basic",
+    ]
+    for _ in range(2):  # the rerun finds the same dirs and runs nothing new
+        run = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, stdin=subprocess.DEVNULL, timeout=300, check=False)
+        assert run.returncode == 0, run.stderr
+    names = sorted(p.name for p in tmp_path.iterdir() if p.is_dir())
+    assert len(names) == 2 and all(len(n.encode()) == MAX_DIRNAME for n in names), names
+    assert all(len(json.loads((tmp_path / n / "summary.json").read_text())["episodes"]) == 1 for n in names)
+    assert sweep_dirname("actor.checkpoint=/x/y,seed=1") == "actor.checkpoint=%2Fx%2Fy,seed=1" and sweep_dirname("seed=3") == "seed=3"
+    long = ",".join(f"key{i}=value{i}" for i in range(40))
+    assert sweep_dirname(long) == sweep_dirname(long) != sweep_dirname(long + "0") and len(sweep_dirname(long)) == MAX_DIRNAME
