@@ -13,6 +13,11 @@ before a file is parsed for real:
 - a ``_target_`` outside Hydra's own groups is refused, and inside them it must name a Hydra plugin.
 
 Every refusal is a :class:`~engine.errors.ConfigError` naming the file.
+
+A sweep composes each point twice in its main process (Hydra's sweeper checks the batch, then the basic
+launcher, or esk's joblib launcher, composes every job again), so whole compositions are cached too: by
+their arguments (:func:`_composition_key`), and used only while a fingerprint of every config file the
+composition could have read (:func:`_fingerprint`) is unchanged.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
+import pickle
+import zlib
 from typing import Any
 
 import yaml
@@ -43,6 +50,13 @@ _installed = False
 #: Files already loaded in this process, by source, name and content: a sweep composes its config once per
 #: job (and Hydra's sweeper once more to validate the batch), and parsing the YAML was half of each composition.
 _loaded: dict[tuple[str, str, bytes], Any] = {}
+#: Whole compositions made in this process: key (:func:`_composition_key`) → (fingerprint of the config
+#: files, the environment variables Hydra copied, the composed config pickled: each hit unpickles its own copy).
+_composed: dict[tuple[Any, ...], tuple[tuple[Any, ...], tuple[tuple[str, str | None], ...], bytes]] = {}
+#: Most compositions kept (about 50 KB each): a sweep of more points composes the rest as Hydra does.
+MAX_COMPOSED = 4096
+#: Most files a config source may hold for its compositions to be cached (each hit looks at every one).
+MAX_SOURCE_FILES = 2000
 
 
 def check_text(data: bytes, where: str) -> str:
@@ -260,16 +274,32 @@ def install() -> None:
 
     load_configuration = ConfigLoaderImpl.load_configuration
 
-    def load_config_checked(self: Any, *args: Any, **kwargs: Any) -> Any:
+    def load_config_checked(
+        self: Any,
+        config_name: str | None,
+        overrides: list[str],
+        run_mode: Any,
+        from_shell: bool = True,
+        validate_sweep_overrides: bool = True,
+    ) -> Any:
         from hydra.errors import HydraException
         from omegaconf.errors import OmegaConfBaseException
 
+        key = _composition_key(self, config_name, overrides, run_mode, from_shell, validate_sweep_overrides)
+        hit = _composed.get(key)
+        if hit is not None and all(os.environ.get(k) == v for k, v in hit[1]):
+            cfg = pickle.loads(hit[2])
+            if _fingerprint(cfg) == hit[0]:
+                cfg._metadata.resolver_cache.clear()  # ${now:...} and the like resolve anew, as in a fresh composition
+                return cfg
         try:
-            return load_configuration(self, *args, **kwargs)
+            cfg = load_configuration(self, config_name, overrides, run_mode, from_shell, validate_sweep_overrides)
         except (ConfigError, HydraException, OmegaConfBaseException):
             raise
         except Exception as e:
             raise ConfigError("", f"cannot compose the config: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from e
+        _remember(key, cfg)
+        return cfg
 
     ConfigLoaderImpl.load_configuration = load_config_checked  # type: ignore[method-assign]
     FileConfigSource.load_config = load_file  # type: ignore[method-assign]
@@ -284,7 +314,96 @@ def _cached(key: tuple[str, str, bytes], where: str, load: Any) -> Any:
     if res is None:
         check_text(key[2], where)
         res = _loaded[key] = load()
-    return dataclasses.replace(res, config=copy.deepcopy(res.config))
+    return dataclasses.replace(res, config=_copy(res.config))
+
+
+def _copy(cfg: Any) -> Any:
+    """A deep copy of an OmegaConf config, through pickle: a third of ``copy.deepcopy``'s time for the same nodes
+    (the 16 files of the default composition: 7 ms against 20). One pickle cannot take is deep-copied instead."""
+    try:
+        return pickle.loads(pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL))
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return copy.deepcopy(cfg)
+
+
+def _remember(key: tuple[Any, ...], cfg: Any) -> None:
+    """Keep a composition for :data:`_composed` (not one with too many files to check, or one pickle cannot take)."""
+    fingerprint = _fingerprint(cfg)
+    if fingerprint is None:
+        return
+    try:
+        data = pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return
+    while len(_composed) >= MAX_COMPOSED:
+        _composed.pop(next(iter(_composed)))
+    _composed[key] = (fingerprint, tuple((str(k), os.environ.get(str(k))) for k in cfg.hydra.job.env_copy), data)
+
+
+def _composition_key(self: Any, config_name: str | None, overrides: list[str], *rest: Any) -> tuple[Any, ...]:
+    """What a composition depends on besides the files: its arguments, the working dir, the search path, the job name."""
+    from hydra import version
+    from hydra.core.utils import JobRuntime
+
+    job = JobRuntime.instance().conf.get("name")  # Hydra's default for hydra.job.name
+    search = tuple((e.provider, e.path) for e in self.config_search_path.get_path())
+    return (config_name, tuple(overrides), *(str(r) for r in rest), os.getcwd(), search, job, version.getbase())
+
+
+def _fingerprint(cfg: Any) -> tuple[Any, ...] | None:
+    """(path, mtime_ns, size, inode) of every YAML file (all Hydra reads) under every config source the composition used.
+
+    The sources come from ``hydra.runtime.config_sources``, so dirs added by ``hydra.searchpath`` count; a file
+    added, removed, edited or replaced changes it (an edit keeping size and mtime, within the file system's
+    timestamp granularity, would not). A source in a zip is fingerprinted by content. About a millisecond for the
+    shipped dirs; None (do not cache) for a source of more than :data:`MAX_SOURCE_FILES` files.
+    """
+    from importlib import resources
+
+    out: list[Any] = []
+    for src in cfg.hydra.runtime.config_sources:
+        root: Any = src.path
+        if src.schema == "pkg":
+            try:
+                root = resources.files(src.path)
+            except (ImportError, TypeError):
+                out.append((src.path, None))
+                continue
+        elif src.schema != "file":
+            continue
+        files = _files(root)
+        if files is None:
+            return None
+        out.append((src.schema, src.path, *files))
+    return tuple(out)
+
+
+def _files(root: Any) -> list[tuple[Any, ...]] | None:
+    if hasattr(root, "_paths"):  # a namespace package: importlib's MultiplexedPath over several dirs
+        parts = [_files(p) for p in root._paths]
+        return None if None in parts else [f for part in parts for f in part or ()]
+    if not isinstance(root, str | os.PathLike):  # a package in a zip
+        return [(str(c), zlib.crc32(c.read_bytes())) for c in _walk(root)]
+    found = []
+    seen = 0
+    for top, dirs, names in os.walk(root):
+        dirs.sort()
+        seen += len(names)
+        if seen > MAX_SOURCE_FILES:
+            return None
+        for name in sorted(n for n in names if n.endswith(".yaml")):
+            try:
+                st = os.stat(os.path.join(top, name))
+            except OSError:
+                continue
+            found.append((os.path.join(top, name), st.st_mtime_ns, st.st_size, st.st_ino))
+    return found
+
+
+def _walk(node: Any) -> list[Any]:
+    if not node.is_dir():
+        return [node] if node.name.endswith(".yaml") else []
+    return [f for child in sorted(node.iterdir(), key=str) for f in _walk(child)]
 
 
 def _shown(path: str) -> str:

@@ -8,6 +8,7 @@ command line (which is allowed), so the tests can fail.
 
 from __future__ import annotations
 
+import pickle
 import sys
 import textwrap
 from pathlib import Path
@@ -193,3 +194,33 @@ def test_a_cached_file_is_a_fresh_copy_each_time() -> None:
         b = compose("config", overrides=["task=lift_brick", "seed=2"])
     assert a.seed == 1 and b.seed == 2 and a.loop == b.loop and a.task.name == "lift_brick"
     assert config_guard._loaded, "the second composition read the files from the cache"
+
+
+def test_a_cached_composition_is_a_fresh_copy_and_an_edit_composes_again(config_dir) -> None:
+    """Whole compositions are cached per process (a sweep composes each point twice): each one is a fresh copy,
+    and a config file edited between two identical compositions is composed (and checked) again."""
+    from hydra import compose, initialize_config_module
+
+    from engine.app import config_guard
+
+    config_guard.install()
+    valid = (Path(__file__).parents[2] / "conf" / "task" / "lift_brick.yaml").read_text()
+    root = config_dir("task/mine.yaml", valid)
+    overrides = ["task=mine", f"hydra.searchpath=[file://{root}]"]
+    with initialize_config_module("conf", version_base=None):
+        first = compose("config", overrides=overrides)
+        first.task.instruction = "mutated by a caller"
+        again = compose("config", overrides=overrides)
+        assert again.task.instruction == "lift the brick"
+        keys = [key for key in config_guard._composed if key[1] == tuple(overrides)]
+        assert len(keys) == 1, "both compositions share one cache entry"
+        fingerprint, env, data = config_guard._composed[keys[0]]
+        cached = pickle.loads(data)
+        cached.task.instruction = "from the cache"  # what the next identical composition copies
+        config_guard._composed[keys[0]] = (fingerprint, env, pickle.dumps(cached))
+        assert compose("config", overrides=overrides).task.instruction == "from the cache"
+        config_dir("task/mine.yaml", valid.replace("lift the brick", "lift the brick, then hold it"))
+        assert compose("config", overrides=overrides).task.instruction == "lift the brick, then hold it"
+        config_dir("task/mine.yaml", "# @package _global_\n" + CALLBACK)
+        with pytest.raises(Exception, match="YAML names registered things"):
+            compose("config", overrides=overrides)
