@@ -7,9 +7,7 @@ each job gets its config composed in the main process instead of composing it in
 from __future__ import annotations
 
 import logging
-import os
 import pickle
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,58 +16,17 @@ from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, configure_log, filter_overrides, setup_globals
 from hydra.types import HydraContext
 from hydra_plugins.hydra_joblib_launcher import _core
-from joblib import Parallel, delayed, effective_n_jobs
+from joblib import Parallel, delayed
 from omegaconf import DictConfig
 
 log = logging.getLogger(__name__)
 
 
 def _options(joblib_cfg: dict[str, Any]) -> dict[str, Any]:
-    """``Parallel``'s arguments as Hydra's launcher passes them (the same ones make loky reuse the warmed executor)."""
+    """``Parallel``'s arguments as Hydra's launcher passes them."""
     cfg = {**joblib_cfg, "backend": "loky"}  # Hydra's launcher hard-codes loky too
     _core.process_joblib_cfg(cfg)
     return cfg
-
-
-def warm_up() -> int:
-    """In a worker: import what every job imports (Hydra, the framework, its plugins); returns the worker's pid."""
-    from hydra.core.plugins import Plugins
-
-    import engine.app.cli  # the task function's module: Hydra, OmegaConf, rich, the config schema
-    import engine.app.runner  # noqa: F401 - what a run imports: traces, the agent loop, wrappers
-    from engine.plugins import load_all
-
-    load_all()
-    Plugins.instance()
-    return os.getpid()
-
-
-def start_workers(joblib_cfg: dict[str, Any]) -> Any:
-    """Spawn the loky workers ``Parallel`` will use and give each a :func:`warm_up`; None when jobs run in this process.
-
-    Returns the running ``Parallel`` call (a generator): keep it until :func:`finish`, as joblib shuts the shared
-    executor down when such a generator is dropped unfinished.
-    """
-    cfg = _options(joblib_cfg)
-    n = effective_n_jobs(cfg.get("n_jobs", -1))
-    if n <= 1:
-        return None
-    return Parallel(**cfg, return_as="generator_unordered")(delayed(warm_up)() for _ in range(n))
-
-
-def finish(warming: Any) -> None:
-    """Wait for the warm-ups started by :func:`start_workers`."""
-    if warming is not None:
-        log.info("Workers warmed up while the sweep was checked: pids %s", ",".join(str(p) for p in sorted(set(warming))))
-
-
-def abandon(warming: Any) -> None:
-    """Stop a warm-up no launch will wait for (the sweep was refused): kill its workers now, without joblib's
-    warning about cancelled tasks, rather than have the exit wait for them."""
-    if warming is not None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            warming.close()
 
 
 class _Composed:

@@ -80,25 +80,3 @@ def test_hydras_own_joblib_launcher_composes_in_the_worker(tmp_path: Path) -> No
     """The control: with Hydra's launcher (``hydra/launcher=joblib``) each worker composes its job's config."""
     jobs = sweep(tmp_path, "joblib")
     assert len(jobs) == 2 and all(composed >= 1 for _, composed in jobs), jobs
-
-
-JOBLIB = {"n_jobs": 2, "backend": None, "prefer": "processes", "require": None, "verbose": 0, "timeout": None}
-
-
-def test_the_jobs_reuse_the_warmed_workers() -> None:
-    """The launch's ``Parallel`` takes the executor the warm-up spawned (loky reuses it when the options match)."""
-    from joblib import Parallel, delayed
-
-    from hydra_plugins.esk_launcher import _launch
-
-    warmed = set(_launch.start_workers(dict(JOBLIB)))
-    assert len(warmed) == 2, "each worker got a warm-up"
-    ran = set(Parallel(**_launch._options(dict(JOBLIB)))(delayed(os.getpid)() for _ in range(4)))
-    assert ran <= warmed
-
-
-def test_no_warm_up_when_jobs_run_in_this_process() -> None:
-    """With one job at a time joblib runs the jobs in the main process: nothing to warm."""
-    from hydra_plugins.esk_launcher import _launch
-
-    assert _launch.start_workers({**JOBLIB, "n_jobs": 1}) is None
