@@ -341,7 +341,10 @@ def _remember(key: tuple[Any, ...], cfg: Any) -> None:
 
 
 def _composition_key(self: Any, config_name: str | None, overrides: list[str], *rest: Any) -> tuple[Any, ...]:
-    """What a composition depends on besides the files: its arguments, the working dir, the search path, the job name."""
+    """What a composition depends on besides the files: its arguments, the working dir, the search path, the job name.
+
+    Structured configs (Hydra's ConfigStore) count as fixed: nodes stored under a name already composed are not seen.
+    """
     from hydra import version
     from hydra.core.utils import JobRuntime
 
