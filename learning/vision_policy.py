@@ -161,11 +161,13 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     t0 = time.perf_counter()
     pos, yaw = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log)
     truth, seen = aux_of(ds)
-    eval_rows_all = np.flatnonzero(np.isin(ds.frames.column("episode_index").to_numpy(), eval_eps))
-    rows = eval_rows_all[seen[eval_rows_all] > 0]
+    unseen = np.intersect1d(perception.config.get("eval_episodes", []), np.concatenate([train_eps, eval_eps]))  # the perception's held-out
+    rows = np.flatnonzero(np.isin(ds.frames.column("episode_index").to_numpy(), unseen))
+    rows = rows[seen[rows] > 0]
     err_mm = float(1000 * np.median(np.linalg.norm(pos[rows, :2] - truth[rows, :2], axis=1))) if len(rows) else float("nan")
     log(
-        f"perception: estimated {len(train_eps) + len(eval_eps)} episodes in {time.perf_counter() - t0:.0f}s; held-out xy error {err_mm:.1f} mm"
+        f"perception: estimated {len(train_eps) + len(eval_eps)} episodes in {time.perf_counter() - t0:.0f}s; "
+        f"xy error {err_mm:.1f} mm (median over the {len(unseen)} episodes the perception held out)"
     )
     rng = np.random.default_rng(seed + 3)
     copies = max(1, int(learner["noise_copies"]))
