@@ -29,14 +29,9 @@ class VisionActor(LearnedActor):
     @classmethod
     def from_checkpoint(cls, tensors: dict[str, Any], config: dict[str, Any], path: Path, *, horizon: int, env: Any) -> VisionActor:
         """Build the net of ``config`` with ``tensors``; refuse an env whose observations would carry object poses."""
-        from learning.vision_model import VisionActorNet
-
         if env is not None:
             check_env(env, config)
-        dims = {k: int(config[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
-        net = VisionActorNet(
-            len(config["cameras"]), config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **dims
-        )
+        net = vision_net(config)
         return cls(net, config, load_weights(net, tensors, path if path.is_dir() else path.parent), horizon)
 
     def inputs(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -64,6 +59,14 @@ class VisionActor(LearnedActor):
         actions = to_chunk(y[0].numpy(), self.norm, request, self.horizon)
         self.seconds.append(time.perf_counter() - t0)
         return actions
+
+
+def vision_net(config: dict[str, Any]) -> Any:
+    """The vision network a checkpoint's config describes (weights not loaded)."""
+    from learning.vision_model import VisionActorNet
+
+    dims = {k: int(config[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
+    return VisionActorNet(len(config["cameras"]), config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **dims)
 
 
 def check_env(env: Any, config: dict[str, Any]) -> None:

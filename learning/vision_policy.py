@@ -47,14 +47,11 @@ class Perception:
     @classmethod
     def from_tensors(cls, tensors: dict[str, Any], config: dict[str, Any], where: Path) -> Perception:
         """Build the vision net of ``config`` from ``tensors`` (``net.*`` and ``norm.*`` keys)."""
-        from learning.vision_model import VisionActorNet
+        from learning.vision_actor import vision_net
 
         if config.get("kind") != "vision" or not float(config.get("aux_weight", 0)):
             raise ConfigError(str(where), "kind: the perception must be a vision_actor checkpoint trained with aux_weight > 0")
-        dims = {k: int(config[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
-        net = VisionActorNet(
-            len(config["cameras"]), config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **dims
-        )
+        net = vision_net(config)
         return cls(net, config, load_weights(net, tensors, where))
 
     @classmethod

@@ -319,7 +319,8 @@ def _cached(key: tuple[str, str, bytes], where: str, load: Any) -> Any:
 
 def _copy(cfg: Any) -> Any:
     """A deep copy of an OmegaConf config, through pickle: a third of ``copy.deepcopy``'s time for the same nodes
-    (the 16 files of the default composition: 7 ms against 20). One pickle cannot take is deep-copied instead."""
+    (the 16 files of the default composition: 7 ms against 20). One pickle cannot take is deep-copied instead.
+    The bytes are this process's own, made a line earlier (as those of :data:`_composed`): nothing read is unpickled."""
     try:
         return pickle.loads(pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL))
     except (pickle.PicklingError, AttributeError, TypeError):

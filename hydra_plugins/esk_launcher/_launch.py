@@ -7,7 +7,6 @@ each job gets its config composed in the main process instead of composing it in
 from __future__ import annotations
 
 import logging
-import pickle
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -30,15 +29,15 @@ def _options(joblib_cfg: dict[str, Any]) -> dict[str, Any]:
 
 
 class _Composed:
-    """A job's config loader in a worker: the config the main process composed for this job (pickled)."""
+    """A job's config loader in a worker: the config the main process composed for this job."""
 
-    def __init__(self, sweep_config: bytes) -> None:
+    def __init__(self, sweep_config: DictConfig) -> None:
         self.sweep_config = sweep_config
 
     def load_sweep_config(self, master_config: DictConfig, sweep_overrides: list[str]) -> DictConfig:
         """The job's composed config (``master_config`` and ``sweep_overrides`` composed it in the main process)."""
         del master_config, sweep_overrides
-        return pickle.loads(self.sweep_config)
+        return self.sweep_config
 
 
 def execute_job(
@@ -48,7 +47,7 @@ def execute_job(
     config: DictConfig,
     task_function: Any,
     singleton_state: dict[Any, Any],
-    sweep_config: bytes,
+    sweep_config: DictConfig,
 ) -> JobReturn:
     """Hydra's ``execute_job``, its config composed already."""
     context = HydraContext(config_loader=_Composed(sweep_config), callbacks=hydra_context.callbacks)  # type: ignore[arg-type]
@@ -68,9 +67,9 @@ def launch(launcher: Any, job_overrides: Sequence[Sequence[str]], initial_job_id
     for idx, overrides in enumerate(job_overrides):
         log.info("\t#%d : %s", idx, " ".join(filter_overrides(overrides)))
     loader = launcher.hydra_context.config_loader
-    # the sweeper composed each of these to check the batch: here they are cache hits (engine.app.config_guard),
-    # kept pickled (about 50 KB each) until a worker takes them
-    configs = [pickle.dumps(loader.load_sweep_config(launcher.config, list(o)), pickle.HIGHEST_PROTOCOL) for o in job_overrides]
+    # the sweeper composed each of these to check the batch: here they are cache hits (engine.app.config_guard);
+    # joblib hands each to its worker as it hands over every other argument
+    configs = [loader.load_sweep_config(launcher.config, list(o)) for o in job_overrides]
     context = HydraContext(config_loader=None, callbacks=launcher.hydra_context.callbacks)  # type: ignore[arg-type]
     singleton_state = Singleton.get_state()
     runs = Parallel(**joblib_cfg)(

@@ -5,7 +5,7 @@ every sweep point in the main process to check the batch; Hydra's joblib launche
 compose its job's config once more: about 0.55 s a job in the default benchmark sweep, every YAML file parsed
 anew, and unchecked, as :mod:`engine.app.config_guard` is not installed in a worker before its job starts. This
 launcher composes each job in the main process instead, where it is a cache hit of the sweeper's check (about
-4 ms; the guard checked that composition), and sends it along pickled.
+4 ms; the guard checked that composition), and sends it along with the job.
 
 Heavy imports (joblib) live in :mod:`._launch`: Hydra imports every public module of ``hydra_plugins`` when
 it scans for plugins.

@@ -19,6 +19,20 @@ from typing import Any
 import numpy as np
 
 from engine import Subgoal
+from learning.features import roles
+
+
+def fixed_readings(obs: Mapping[str, Any], keys: Sequence[tuple[str, int]], trained_on: str) -> list[np.ndarray]:
+    """The readings of ``keys`` ((key, length) pairs), each cut or zero-padded to its length; a missing key is a
+    KeyError naming it and ``trained_on``."""
+    parts = []
+    for k, n in keys:
+        if k not in obs:
+            raise KeyError(f"the observation lacks {k!r} ({trained_on})")
+        a = np.asarray(obs[k], dtype=np.float64).reshape(-1)
+        parts.append(a[:n] if len(a) >= n else np.concatenate([a, np.zeros(n - len(a))]))
+    return parts
+
 
 #: Keys that give the hand's (or gripper's) position, first found wins.
 HAND_KEYS = ("jaco_arm/jaco_hand/pinch_site_pos", "gripper/position")
@@ -74,20 +88,10 @@ class VerifierEncoder:
 
     def __call__(self, obs: Mapping[str, Any], subgoal: str, plan: Sequence[str], index: int, chunks: int) -> np.ndarray:
         """One feature row (float32)."""
-        parts = []
-        for k, n in self.robot_keys:
-            if k not in obs:
-                raise KeyError(f"the observation lacks {k!r} (the verifier was trained on another robot or env)")
-            a = np.asarray(obs[k], dtype=np.float64).reshape(-1)
-            parts.append(a[:n] if len(a) >= n else np.concatenate([a, np.zeros(n - len(a))]))
+        parts = fixed_readings(obs, self.robot_keys, "the verifier was trained on another robot or env")
         hand = next((_pad3(obs[k]) for k in HAND_KEYS if k in obs), np.zeros(3))
         sg = Subgoal.parse(subgoal)
-        obj, target = sg.object, sg.target
-        if obj is None:  # an argument-less subgoal (retreat) acts on the object the plan last named
-            for text in reversed(list(plan[: max(index, 0)])):
-                if Subgoal.parse(text).object is not None:
-                    obj = Subgoal.parse(text).object
-                    break
+        obj, target = roles(subgoal, plan, index)  # an argument-less subgoal (retreat) acts on the object the plan last named
         slots, pos, half, present = [], [], [], []
         for name in (obj, target):
             p, h, here, region = np.zeros(3), np.zeros(3), 0.0, 0.0

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from engine import ConfigError, InfraFailure, Subgoal
+from learning.agentic.encode import fixed_readings
 from learning.agentic.samples import PlannerSample, chunk_budgets, planner_samples, run_config, run_traces
 
 PLANNER_FORMAT = "embodiedskills.learned_planner"
@@ -75,12 +76,7 @@ class PlanCoder:
 
     def observation(self, obs: Mapping[str, Any]) -> np.ndarray:
         """The readings the planner was trained on (a missing key is a KeyError naming it)."""
-        parts = []
-        for k, n in self.obs_keys:
-            if k not in obs:
-                raise KeyError(f"the observation lacks {k!r} (the planner was trained on another env)")
-            a = np.asarray(obs[k], dtype=np.float64).reshape(-1)
-            parts.append(a[:n] if len(a) >= n else np.concatenate([a, np.zeros(n - len(a))]))
+        parts = fixed_readings(obs, self.obs_keys, "the planner was trained on another env")
         return np.concatenate(parts).astype(np.float32) if parts else np.zeros(0, np.float32)
 
     def target(self, plan: Sequence[str], budgets: Sequence[int], length: int) -> tuple[np.ndarray, np.ndarray]:
