@@ -16,6 +16,7 @@ from engine.runtime.events import (
     PhaseChanged,
     SkillRan,
 )
+from engine.types import Verification
 
 
 class EpisodeStats:
@@ -62,7 +63,7 @@ class EpisodeStats:
         self.faults[ev.kind] += 1
 
     def _artifact(self, ev: ArtifactWritten) -> None:
-        if ev.kind == "verification":
+        if isinstance(ev.value, Verification):  # a verdict, whatever the loop calls its kind
             route = ev.summary.get("route") if isinstance(ev.summary, dict) else None
             if route:
                 self.verdicts[route] += 1

@@ -333,3 +333,17 @@ def test_a_write_of_the_wrong_value_type_is_a_contract_violation() -> None:
     failure = next(f for f in rec.of(FailureRecorded) if f.source == "select_subgoal")
     assert failure.code == "contract_violation"
     assert "wrote a dict as 'subgoal', which the loop declares as type 'subgoal'" in failure.message
+
+
+def test_verdicts_are_counted_by_value_type_not_by_kind_name() -> None:
+    """A loop may call its verification kind anything: the stats count what holds a Verification."""
+    from engine.record.stats import EpisodeStats
+    from engine.record.values import summarize
+    from engine.runtime.events import ArtifactWritten
+    from engine.types import Verification
+
+    stats = EpisodeStats()
+    verdict = Verification("advance", True, 0, 1, "reach target")
+    stats.on_event(ArtifactWritten(1, kind="judgement", value=verdict, summary=summarize(verdict)))
+    stats.on_event(ArtifactWritten(2, kind="verification", value={"route": "recover"}, summary={"route": "recover"}))
+    assert stats.to_dict()["verdicts"] == {"advance": 1}
