@@ -52,6 +52,16 @@ VARIANTS: dict[str, list[str]] = {
     "skip4_tol_wide": SKIP4_TOL_WIDE,
     # the same, and a missed grasp re-approaches (regrasp: approach..grasp again) instead of closing again in place
     "skip4_tol_wide_regrasp": [*SKIP4_TOL_WIDE, "+loop.skills.recover.params.strategies.grasp_failed=regrasp"],
+    # skip4_tol_wide with 6 chunks per subgoal; with half-length chunks and 8 per subgoal (same steps, verified twice as
+    # often); with a spent budget retried from scratch instead of skipped
+    "skip6_tol_wide": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=6", *TOL_WIDE],
+    "skip8_h8_tol_wide": [
+        "loop.skills.recover.params.strategies.budget_exhausted=skip",
+        "loop.budgets.chunks_per_subgoal=8",
+        "actor.horizon=8",
+        *TOL_WIDE,
+    ],
+    "retry4_tol_wide": ["loop.budgets.chunks_per_subgoal=4", *TOL_WIDE],
     # the paper's four-way ablation (§5.5), each a config group; no_subtask takes --task-checkpoint (an actor
     # trained with learner.conditioning=task on the same data: the subgoal is neither shown nor learned)
     "full": ["ablation=full"],
