@@ -83,6 +83,8 @@ def grpo(path: Path) -> list[str]:
         f"{g['epochs']} epochs, lr {g['lr']}, clip {g['clip']}, KL β {g['kl']}, rollouts unmasked, blocked penalty {g['blocked_penalty']} × blocked share, per-decision advantage penalty {g.get('blocked_advantage', 0.0)}; "
         f"{g['rollout_episodes']} rollout episodes in {g['wall_s']} s. Rule scheduler on the same seeds: success {pct(r['rule_scheduler']['success'])}."
     )
+    if "extra_sft_wall_s" in r:
+        out.append(f"Extra SFT arm (collection + training + evaluation): {r['extra_sft_wall_s']} s; whole run {r['wall_s']} s.")
     out += [
         "",
         "| arm | iteration | episodes | success greedy unmasked | greedy masked | sampled | invalid greedy unmasked | invalid sampled |",
@@ -94,6 +96,26 @@ def grpo(path: Path) -> list[str]:
                 f"| {name} | {row['iteration']} | {row['episodes']} | {pct(row['success_unmasked'])} | {pct(row['success_masked'])} | {pct(row.get('success_sampled'))} "
                 f"| {pct(row['invalid_unmasked'])} | {pct(row.get('invalid_sampled'))} |"
             )
+    return out
+
+
+def verifier_data(path: Path) -> list[str]:
+    r = json.loads(path.read_text())
+    n = sum(r["test_tasks"].values())
+    out = [f"### Learned verifiers on common test traces ({n} calls, {len(r['test_tasks'])} tasks; `{Path(r['test']).name}`)", ""]
+    verdicts = sorted({v for e in r["verifiers"].values() for v in e["test"]["per_verdict"]})
+    out += [
+        "| verifier | train / held-out calls | held-out accuracy (own split) | test accuracy | " + " | ".join(verdicts) + " |",
+        "|---|---|---|---|" + "---|" * len(verdicts),
+    ]
+    for name, e in r["verifiers"].items():
+        t, pv = e["training"], e["test"]["per_verdict"]
+        cells = [f"{pct(pv[v]['accuracy'])} ({pv[v]['calls']})" if v in pv else "–" for v in verdicts]
+        out.append(
+            f"| {name} | {t['train_samples']} / {t['eval_samples']} | {pct(e['training_held_out']['accuracy'])} | {pct(e['test']['accuracy'])} | "
+            + " | ".join(cells)
+            + " |"
+        )
     return out
 
 
@@ -235,6 +257,8 @@ def main() -> None:
         ("agentic_components.json", components),
         ("agentic_grpo.json", grpo),
         ("agentic_grpo_episode_penalty_only.json", grpo),
+        ("agentic_grpo_lift.json", grpo),
+        ("agentic_verifier_data.json", verifier_data),
         ("agentic_all_learned.json", all_learned),
         ("agentic_budgets.json", budgets),
         ("agentic_vision.json", vision),
