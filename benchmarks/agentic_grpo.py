@@ -1,11 +1,17 @@
-"""GRPO for the scheduler from a deliberately weak SFT model, against the same budget of extra SFT (toy world).
+"""GRPO for the scheduler from a deliberately weak SFT model, against the same budget of extra SFT.
 
     nice -n 10 .venv/bin/python benchmarks/agentic_grpo.py --iterations 20 --out benchmarks/results/agentic_grpo.json
+    nice -n 19 .venv/bin/python benchmarks/agentic_grpo.py --task lift_brick --iterations 12 --eval-every 2 \
+        --out benchmarks/results/agentic_grpo_lift.json          # dm_control, expert actor, oracle verifier
+
+``--task``: ``toy_pick`` (default; the toy world, ``drop_held`` at the 3rd chunk) or a dm_control task (the
+expert actor and the oracle verifier of the task's config, ``drop_held`` on the first ``lift`` chunk), both with
+p = 0.5 and ``loop.budgets.steps=--loop-steps``, so that the recovery decisions after a dropped object matter.
 
 1. Weak SFT: ``esk train learner=scheduler`` on ``--weak-episodes`` clean rule-scheduler traces (no faults), few steps.
-2. GRPO (``esk train learner=scheduler algo=grpo init=WEAK``'s code): rollouts with dropped objects
-   (``drop_held`` at the 3rd chunk, p=0.5), unmasked (the guards block what is not admissible), training seeds
-   0..7, evaluated greedily every ``--eval-every`` iterations on seeds 100000+ (masked and unmasked).
+2. GRPO (``esk train learner=scheduler algo=grpo init=WEAK``'s code): rollouts with dropped objects, unmasked (the
+   guards block what is not admissible), training seeds 0..``--train-seeds``-1, evaluated greedily every
+   ``--eval-every`` iterations on seeds 100000+ (masked and unmasked).
 3. Extra SFT with the same budget: at each evaluation point, an SFT model trained from scratch on the weak
    model's traces plus as many *new* rule-scheduler episodes (same rollout config, seeds 0..) as GRPO had rolled
    out by then, for as many optimizer updates as the weak model plus GRPO's updates, evaluated the same way.
@@ -23,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agentic_common import DATA, DROP_TOY, RESULTS, closed_loop, run_into, write_json
+from agentic_common import DATA, DROP_DMC, DROP_TOY, RESULTS, closed_loop, run_into, task_overrides, write_json
 
 
 def main() -> None:
@@ -36,17 +42,25 @@ def main() -> None:
     ap.add_argument("--weak-steps", type=int, default=60)
     ap.add_argument("--eval", type=int, default=16)
     ap.add_argument("--blocked-advantage", type=float, default=1.0, help="per-decision advantage penalty of a blocked decision")
-    ap.add_argument("--out", default=str(RESULTS / "agentic_grpo.json"))
+    ap.add_argument("--task", default="toy_pick", help="toy_pick (toy world) or a dm_control task (expert actor)")
+    ap.add_argument("--train-seeds", type=int, default=8, help="rollout task conditions: training seeds 0..N-1")
+    ap.add_argument("--loop-steps", type=int, default=200, help="loop.budgets.steps of every rollout (a stuck episode ends)")
+    ap.add_argument("--root", default=None, help="data and run dirs (default outputs/agentic/grpo[_TASK])")
+    ap.add_argument("--out", default=None, help="result JSON (default benchmarks/results/agentic_grpo[_TASK].json)")
     a = ap.parse_args()
+    suffix = "" if a.task == "toy_pick" else f"_{a.task}"
+    a.out = a.out or str(RESULTS / f"agentic_grpo{suffix}.json")
     from learning.agentic.deploy import LearnedScheduler
     from learning.agentic.grpo import Rollouts, evaluate, train_grpo
     from learning.agentic.train import train_scheduler
 
-    root = DATA / "grpo"
-    rollout = ["+experiment=toy", "loop.budgets.steps=200", DROP_TOY]
+    root = Path(a.root) if a.root else DATA / f"grpo{suffix}"
+    toy = a.task.startswith("toy")
+    base_overrides = task_overrides(a.task)
+    rollout = [*base_overrides, f"loop.budgets.steps={a.loop_steps}", DROP_TOY if toy else DROP_DMC]
     seeds = list(range(100000, 100000 + a.eval))
     t0 = time.perf_counter()
-    weak_runs = run_into(root / "weak_data", ["+experiment=toy", "seed=0", f"run.episodes={a.weak_episodes}"])
+    weak_runs = run_into(root / "weak_data", [*base_overrides, "seed=0", f"run.episodes={a.weak_episodes}"])
     del weak_runs
     base = {
         "name": "scheduler",
@@ -69,7 +83,7 @@ def main() -> None:
     print(f"weak SFT: {a.weak_episodes} episodes, {a.weak_steps} steps, {weak['train_s']}s", flush=True)
     g = {
         "overrides": rollout,
-        "seeds": list(range(8)),
+        "seeds": list(range(a.train_seeds)),
         "groups": a.groups,
         "group_size": a.group_size,
         "iterations": a.iterations,
@@ -94,13 +108,15 @@ def main() -> None:
     # extra SFT with the same budget (episodes, optimizer updates)
     sft_curve: list[dict[str, Any]] = []
     rollouts = Rollouts(rollout)
+    t_sft = time.perf_counter()
     for point in curve:
         n_eps, updates = int(point["episodes"]), int(point["iteration"]) * g["epochs"]
         dirs = [str(root / "weak_data")]
+        t_data = time.perf_counter()
         if n_eps:
             run_into(root / "sft_data", [*rollout, "seed=0", f"run.episodes={n_eps}"])
             dirs.append(str(root / "sft_data"))
-        t1 = time.perf_counter()
+        data_s, t1 = time.perf_counter() - t_data, time.perf_counter()
         out = root / f"sft_{n_eps}"
         if n_eps:
             train_scheduler({**base, "steps": a.weak_steps + updates}, dirs, out, seed=0, log=lambda m: None)
@@ -112,17 +128,28 @@ def main() -> None:
             "iteration": point["iteration"],
             "episodes": n_eps,
             "updates": a.weak_steps + updates,
+            "data_s": round(data_s, 1),
             "train_s": round(time.perf_counter() - t1, 1),
         }
+        t_eval = time.perf_counter()
         for key, mask, sample in (("unmasked", False, False), ("masked", True, False), ("sampled", False, True)):
             e = evaluate(rollouts, LearnedScheduler.load(ck, compiled, mask=mask), seeds, sample=sample)
             row[f"success_{key}"], row[f"invalid_{key}"] = e["success"], e["invalid_rate"]
+        row["eval_s"] = round(time.perf_counter() - t_eval, 1)
         sft_curve.append(row)
         print("extra SFT", row, flush=True)
     rollouts.close()
+    sft_s = time.perf_counter() - t_sft
     rule = closed_loop(rollout, seeds)
     result = {
-        "world": "toy (toy_pick, drop_held at the 3rd chunk with p=0.5, loop.budgets.steps=200)",
+        "world": (
+            f"toy ({a.task}, drop_held at the 3rd chunk with p=0.5, loop.budgets.steps={a.loop_steps})"
+            if toy
+            else f"dm_control ({a.task}, expert actor, oracle verifier, drop_held on the first lift chunk with p=0.5, "
+            f"loop.budgets.steps={a.loop_steps})"
+        ),
+        "task": a.task,
+        "rollout_overrides": rollout,
         "weak_sft": {"episodes": a.weak_episodes, "steps": a.weak_steps, "train_s": weak["train_s"]},
         "grpo": {
             **{k: v for k, v in g.items() if k != "overrides"},
@@ -132,6 +159,7 @@ def main() -> None:
         },
         "grpo_curve": curve,
         "extra_sft_curve": sft_curve,
+        "extra_sft_wall_s": round(sft_s, 1),
         "rule_scheduler": rule,
         "eval_seeds": [seeds[0], seeds[-1]],
         "wall_s": round(time.perf_counter() - t0, 1),
