@@ -8,6 +8,7 @@ defaults:
   - actor: expert
   - verifier: oracle
   - planner: template
+  - calibration: null
   - ablation: full
   - override hydra/launcher: local    # sweeps (-m) use every core (joblib); hydra/launcher=basic runs them one by one
   - override hydra/job_logging: esk   # INFO lines to the run dir's esk.log, only warnings to the console

@@ -105,6 +105,7 @@ class AppConfig(Strict):
     graph: GraphSpec = GraphSpec()
     seed: int = 0
     ablation: dict[str, Any] = Field({}, description="which ablation this config is (set by conf/ablation)")
+    calibration: dict[str, Any] = Field({}, description="which calibrated loop settings this config runs in (set by conf/calibration)")
     experiment: dict[str, Any] = Field({}, description="free-form experiment metadata")
     report: ReportSpec = ReportSpec()
     fork: str | None = Field(None, description="TRACE@STEP: start every episode from the state that trace saved at env step STEP")

@@ -38,7 +38,7 @@ MAX_BYTES = 256 * 1024
 #: Most YAML nodes a file may expand to, aliases expanded (the default loop has about 700).
 MAX_NODES = 20_000
 #: Groups whose files are presets over the whole config (``# @package _global_`` is their point).
-GLOBAL_GROUPS = ("experiment", "ablation")
+GLOBAL_GROUPS = ("experiment", "ablation", "calibration")
 #: What a preset may set under ``hydra``: how the sweep runs, never what Hydra imports.
 PRESET_HYDRA_KEYS = ("mode", "sweep", "sweeper.params", "run", "job.name")
 #: Hydra groups a user's config dir may add files to (their ``_target_`` must still name a plugin).

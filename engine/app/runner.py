@@ -278,6 +278,7 @@ def _header(v: Validated, chash: str) -> dict[str, Any]:
         "verifier": app.verifier.name if app.verifier else None,
         "planner": app.planner.name if app.planner else None,
         "ablation": app.ablation.get("name", "full"),
+        "calibration": app.calibration.get("name"),
         "loop": app.loop.name,
         "seed": app.seed,
         "faults": [f.kind.value for f in app.faults],
