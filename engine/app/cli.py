@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -36,7 +37,7 @@ verbs:
   check   compose, validate and compile the config; print the skill contracts
   graph   export the compiled phase machine (graph.format=mermaid|dot|svg|png|json graph.out=PATH)
   run     run run.episodes episodes (episode i uses seed+i) into a Hydra run dir
-  report  aggregate a run or sweep dir into tables, plots and episode pages: esk report DIR
+  report  aggregate a run or sweep dir into tables, plots and episode pages: esk report DIR [DIR…] (several: side by side)
 
 Every verb is a Hydra app: `esk run --help`, `esk run --cfg job`, `esk run -m task=a,b seed=0,1`.
 """
@@ -225,16 +226,17 @@ def report_app(cfg: DictConfig) -> None:
     from engine.report.writer import write_report
 
     v, _ = resolve(cfg)
-    _check_report_dir(v.app.report.dir)
+    if not v.app.report.dirs():
+        raise ConfigError("report.dir", "no run or sweep directory given", hint="usage: esk report DIR [DIR…]")
+    for root in v.app.report.dirs():
+        _check_report_dir(root)
     write_report(v.app.report, wide_console())
 
 
-def _check_report_dir(root: str | None) -> None:
+def _check_report_dir(root: str) -> None:
     """A run or sweep dir with readable summaries, or a ConfigError naming the dir or the file."""
     import json
 
-    if root is None:
-        raise ConfigError("report.dir", "no run or sweep directory given", hint="usage: esk report DIR")
     if not Path(root).is_dir():
         raise ConfigError(
             "report.dir",
@@ -318,6 +320,14 @@ def split_args(args: list[str]) -> tuple[list[str], list[str]]:
     return flags, overrides
 
 
+def _quoted(value: str) -> str:
+    """A value single-quoted for a Hydra override (``,``, ``=`` or spaces in a path stay in it). Hydra unescapes
+    backslashes only before a quote: those are doubled, and the quote escaped."""
+    body = re.sub(r"(\\*)'", lambda m: m.group(1) * 2 + "\\'", value)
+    trailing = len(body) - len(body.rstrip("\\"))
+    return "'" + body + "\\" * trailing + "'"
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -344,6 +354,10 @@ def main(argv: list[str] | None = None) -> None:
     positional = {"report": "report.dir", "replay": "+replay.trace", "schema": "+schema.what"}.get(verb)
     if positional and overrides and "=" not in overrides[0]:
         overrides = [f"{positional}={overrides[0]}", *overrides[1:]]  # esk report DIR, esk replay TRACE
+        given = [o for o in overrides[1:] if "=" not in o] if verb == "report" else []
+        if given:  # esk report A B: side by side
+            dirs = [overrides[0].split("=", 1)[1], *given]
+            overrides = [f"report.dir=[{','.join(map(_quoted, dirs))}]", *(o for o in overrides[1:] if "=" in o)]
     quiet = _QUIET if verb in ("check", "graph", "report", "replay", "schema") else []
     if quiet and not {"-m", "--multirun"} & set(flags):
         quiet = [*quiet, "hydra.mode=RUN"]  # a preset's sweep is not checked point by point unless -m asks

@@ -84,10 +84,16 @@ class GraphSpec(Strict):
 class ReportSpec(Strict):
     """What ``esk report DIR`` writes."""
 
-    dir: str | None = Field(None, description="the run or sweep dir to aggregate (the positional DIR)")
-    out: str | None = Field(None, description="where to write; default DIR/report")
+    dir: str | list[str] | None = Field(
+        None, description="the run or sweep dir to aggregate (the positional DIR), or several, side by side (esk report A B)"
+    )
+    out: str | None = Field(None, description="where to write; default DIR/report (several dirs: report/ in the dir holding them)")
     pages: int = Field(20, ge=0, description="episode viewer pages to write (0: none)")
     plots: bool = True
+
+    def dirs(self) -> list[str]:
+        """The dirs given, as a list (empty: none)."""
+        return [] if self.dir is None else [self.dir] if isinstance(self.dir, str) else list(self.dir)
 
 
 class AppConfig(Strict):

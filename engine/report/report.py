@@ -11,8 +11,10 @@ Episodes are de-duplicated by (config hash, seed), so a resumed or re-run sweep 
 
 from __future__ import annotations
 
+import html
 import json
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,7 @@ from engine.errors import EskError
 ABLATION_ORDER = ("full", "no_verify", "no_subtask", "one_chunk")
 TIME_PARTS = ("env", "actor", "verifier", "scheduler", "planner", "engine")
 #: Summary fields naming the agent: where runs differ in one, the report keeps them in separate columns.
-COMPONENTS = ("actor", "verifier", "scheduler", "planner", "loop", "env")
+COMPONENTS = ("actor", "calibration", "verifier", "scheduler", "planner", "loop", "env")
 
 
 @dataclass
@@ -101,33 +103,67 @@ def _sum_counts(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
 
 
 def find_summaries(root: str | Path) -> list[Path]:
-    """Every summary.json under a run or sweep dir."""
+    """Every summary.json under a run or sweep dir (not those of a report written into it)."""
     root = Path(root)
     if not root.is_dir():
         raise EskError(f"{root}: no such run or sweep directory")
-    found = sorted(p for p in root.rglob("summary.json") if "report" not in p.parts)
+    found = sorted(p for p in root.rglob("summary.json") if "report" not in p.relative_to(root).parts)
     if not found:
         raise EskError(f"{root}: no summary.json below it (is it a run or sweep dir of `esk run`?)")
     return found
 
 
-def collect(root: str | Path) -> dict[tuple[str, str], Cell]:
-    """Cells keyed by (task, column): the column is the ablation, followed by the components that differ between
-    the runs found (``full · actor=learned`` beside ``full · actor=expert``), so runs of different agents
-    gathered under one dir are compared side by side and never pooled."""
+def as_roots(roots: str | Path | Sequence[str | Path]) -> list[Path]:
+    """One run or sweep dir, or several (``esk report A B``), as a list."""
+    return [Path(roots)] if isinstance(roots, (str, Path)) else [Path(r) for r in roots]
+
+
+def root_labels(roots: Sequence[Path]) -> list[str]:
+    """A short name per dir for columns and page names: its name, or the path as given where names repeat."""
+    names = [r.name or str(r) for r in roots]
+    return names if len(set(names)) == len(names) else [str(r) for r in roots]
+
+
+def collect(roots: str | Path | Sequence[str | Path]) -> dict[tuple[str, str], Cell]:
+    """Cells keyed by (task, column). The column is the ablation, followed by the components that tell apart the
+    runs of that ablation (``full · actor=learned`` beside ``full · actor=expert``), so runs of different agents
+    are compared side by side and never pooled; with several dirs whose runs those leave in one column, the
+    dir's name follows too."""
+    dirs = as_roots(roots)
     summaries = []
-    for path in find_summaries(root):
-        try:
-            summaries.append((path, json.loads(path.read_text(encoding="utf-8"))))
-        except (OSError, json.JSONDecodeError) as e:
-            raise EskError(f"{path}: unreadable summary ({e})") from e
-    varying = [k for k in COMPONENTS if len({str(s.get(k, "")) for _, s in summaries}) > 1]
+    for index, root in enumerate(dirs):
+        for path in find_summaries(root):
+            try:
+                summaries.append((index, path, json.loads(path.read_text(encoding="utf-8"))))
+            except (OSError, json.JSONDecodeError) as e:
+                raise EskError(f"{path}: unreadable summary ({e})") from e
+    varying = _varying([s for _, _, s in summaries])
+    columns = [" · ".join([s.get("ablation", "full"), *(f"{k}={s.get(k) or 'none'}" for k in varying)]) for _, _, s in summaries]
+    by_column: dict[str, set[int]] = {}
+    for (index, _, _), column in zip(summaries, columns, strict=True):
+        by_column.setdefault(column, set()).add(index)
+    if any(len(found) > 1 for found in by_column.values()):
+        labels = root_labels(dirs)
+        columns = [f"{c} · {labels[index]}" for (index, _, _), c in zip(summaries, columns, strict=True)]
     cells: dict[tuple[str, str], Cell] = {}
-    for path, summary in summaries:
-        column = " · ".join([summary.get("ablation", "full"), *(f"{k}={summary.get(k, '')}" for k in varying)])
+    for (_, path, summary), column in zip(summaries, columns, strict=True):
         key = (summary.get("task", "?"), column)
         cells.setdefault(key, Cell(*key)).add(path.parent, summary)
     return cells
+
+
+def _varying(summaries: list[dict[str, Any]]) -> list[str]:
+    """The components that split the runs of some ablation, each one only where those before it do not already
+    (the expert's sweep judges w/o Verify with another verifier than Full: that is the ablation, not a column)."""
+    varying: list[str] = []
+    for k in COMPONENTS:
+        groups: dict[tuple[str, ...], set[str]] = {}
+        for s in summaries:
+            key = (str(s.get("ablation", "full")), *(str(s.get(c, "")) for c in varying))
+            groups.setdefault(key, set()).add(str(s.get(k, "")))
+        if any(len(values) > 1 for values in groups.values()):
+            varying.append(k)
+    return varying
 
 
 def _ordered(names: set[str]) -> list[str]:
@@ -136,9 +172,10 @@ def _ordered(names: set[str]) -> list[str]:
     return sorted(names, key=lambda n: (rank.get(n.split(" · ")[0], len(rank)), n))
 
 
-def build_report(root: str | Path) -> dict[str, Any]:
-    """The report as JSON: cells, macro averages per ablation, diagnostics totals."""
-    cells = collect(root)
+def build_report(roots: str | Path | Sequence[str | Path]) -> dict[str, Any]:
+    """The report as JSON: cells, macro averages per column, diagnostics totals (one dir, or several side by side)."""
+    dirs = as_roots(roots)
+    cells = collect(dirs)
     tasks = sorted({t for t, _ in cells})
     ablations = _ordered({a for _, a in cells})
     table = {t: {a: cells[(t, a)].stats() for a in ablations if (t, a) in cells} for t in tasks}
@@ -147,7 +184,16 @@ def build_report(root: str | Path) -> dict[str, Any]:
         rates = [table[t][a]["success_rate"] for t in tasks if a in table[t]]
         macro[a] = sum(rates) / len(rates) if rates else 0.0
     totals = {a: _totals([table[t][a] for t in tasks if a in table[t]]) for a in ablations}
-    return {"root": str(root), "tasks": tasks, "ablations": ablations, "cells": table, "macro": macro, "totals": totals}
+    root = " + ".join(str(d) for d in dirs)
+    return {
+        "root": root,
+        "roots": [str(d) for d in dirs],
+        "tasks": tasks,
+        "ablations": ablations,
+        "cells": table,
+        "macro": macro,
+        "totals": totals,
+    }
 
 
 def _totals(stats: list[dict[str, Any]]) -> dict[str, Any]:
@@ -178,6 +224,7 @@ def to_markdown(report: dict[str, Any]) -> str:
         cells = report["cells"][t]
         lines.append(f"| {t} | " + " | ".join(_pct(cells.get(a)) for a in abl) + " |")
     lines.append("| **macro avg.** | " + " | ".join(f"**{100 * report['macro'][a]:.1f}**" for a in abl) + " |")
+    lines += _task_sets_note(report)
     lines += ["", "## Diagnostics (all tasks)", ""]
     lines.append(
         "| ablation | episodes | subgoal progress | recoveries | blocked | verification errors | scheduler stuck | infra failures | failures by code | blocked by code |"
@@ -201,6 +248,38 @@ def to_markdown(report: dict[str, Any]) -> str:
         lines.append(f"| {a} | " + " | ".join(f"{times[k]:.2f}" for k in TIME_PARTS) + " |")
     lines += _failing_md(report)
     return "\n".join(lines) + "\n"
+
+
+def _task_sets_note(report: dict[str, Any]) -> list[str]:
+    """A warning under the table when its columns average over different tasks (a table of 13 beside one of 11)."""
+    covered = {a: frozenset(t for t in report["tasks"] if a in report["cells"][t]) for a in report["ablations"]}
+    if len(set(covered.values())) <= 1:
+        return []
+    listed = ", ".join(f"{a} {len(tasks)}" for a, tasks in covered.items())
+    return ["", f"The columns cover different tasks (tasks per column: {listed}): compare macro averages over the same tasks."]
+
+
+def to_html(report: dict[str, Any]) -> str:
+    """report.html: the success table (every column side by side) with macro averages; every string escaped."""
+    e = html.escape
+    abl = report["ablations"]
+    head = "".join(f"<th>{e(a)}</th>" for a in abl)
+    rows = [
+        f"<tr><td>{e(t)}</td>" + "".join(f"<td>{e(_pct(report['cells'][t].get(a)))}</td>" for a in abl) + "</tr>" for t in report["tasks"]
+    ]
+    macro = "".join(f"<td><b>{100 * report['macro'][a]:.1f}</b></td>" for a in abl)
+    note = "".join(f"<p>{e(line)}</p>" for line in _task_sets_note(report) if line)
+    return (
+        f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>report — {e(report['root'])}</title><style>{_STYLE}</style>"
+        f"</head><body><h1>Report: {e(report['root'])}</h1><h2>Success rate (%) by task and ablation</h2>"
+        f"<table id='success'><thead><tr><th>task</th>{head}</tr></thead><tbody>{''.join(rows)}"
+        f"<tr><td><b>macro avg.</b></td>{macro}</tr></tbody></table>{note}"
+        "<p><a href='report.md'>report.md</a> (diagnostics, time, failing episodes) · <a href='episodes/index.html'>episodes</a></p>"
+        "</body></html>\n"
+    )
+
+
+_STYLE = "body{font:14px/1.4 system-ui,sans-serif;margin:1.5em}table{border-collapse:collapse}td,th{border-bottom:1px solid #ddd;padding:3px 10px;text-align:right}td:first-child,th:first-child{text-align:left}"
 
 
 def _failing_md(report: dict[str, Any]) -> list[str]:

@@ -120,3 +120,52 @@ def test_runs_of_different_agents_are_columns_side_by_side_never_pooled(tmp_path
     assert rep["ablations"] == ["full · actor=expert", "full · actor=learned"]
     assert [rep["cells"]["lift"][a]["success_rate"] for a in rep["ablations"]] == [1.0, 0.5]
     assert "| lift | 100 (n=2) | 50 (n=2) |" in to_markdown(rep)
+
+
+def ablation_sweep(root: Path, actor: str, wins: dict[str, list[bool]], task: str = "lift", **header: Any) -> Path:
+    """One agent's ablation sweep: full and no_subtask judged by the oracle, no_verify by the schedule."""
+    for ablation, outcomes in wins.items():
+        d = root / f"{task}_{ablation}"
+        d.mkdir(parents=True)
+        verifier = "schedule" if ablation in ("no_verify", "one_chunk") else "oracle"
+        summary = {"task": task, "ablation": ablation, "actor": actor, "verifier": verifier, "config_hash": f"{actor}-{ablation}", **header}
+        (d / "summary.json").write_text(json.dumps({**summary, "episodes": [row(100000 + i, w) for i, w in enumerate(outcomes)]}))
+    return root
+
+
+def test_one_sweep_has_a_column_per_ablation_whatever_verifier_each_judges_with(tmp_path: Path) -> None:
+    rep = build_report(ablation_sweep(tmp_path / "expert", "expert", {"full": [True], "no_verify": [False]}))
+    assert rep["ablations"] == ["full", "no_verify"]
+
+
+def test_esk_report_of_two_sweep_dirs_puts_the_learned_table_beside_the_experts(tmp_path: Path) -> None:
+    """`esk report EXPERT LEARNED`: one column per (ablation, agent), side by side; markdown, HTML (escaped) and JSON."""
+    expert = ablation_sweep(tmp_path / "multirun" / "expert", "expert", {"full": [True, True], "no_verify": [True, False]}, task="<b>lift")
+    learned = ablation_sweep(
+        tmp_path / "multirun" / "learned",
+        "learned",
+        {"full": [True, False], "no_verify": [False, False]},
+        task="<b>lift",
+        calibration="learned_suite",
+    )
+    code, out, err = esk("report", str(expert), str(learned), "report.plots=false")
+    assert code == 0, err
+    columns = ["full · actor=expert", "full · actor=learned", "no_verify · actor=expert", "no_verify · actor=learned"]
+    report = tmp_path / "multirun" / "report"  # the dir holding both
+    rep = json.loads((report / "report.json").read_text())
+    assert rep["ablations"] == columns and rep["roots"] == [str(expert), str(learned)]
+    assert "| <b>lift | 100 (n=2) | 50 (n=2) | 50 (n=2) | 0 (n=2) |" in (report / "report.md").read_text()
+    page = (report / "report.html").read_text()
+    assert "<td>&lt;b&gt;lift</td><td>100 (n=2)</td><td>50 (n=2)</td><td>50 (n=2)</td><td>0 (n=2)</td>" in page and "<b>lift" not in page
+    assert "full · actor=learned" in out and (report / "episodes").exists() is False  # no traces, no pages
+
+
+def test_two_dirs_of_the_same_agent_stay_apart_by_dir_name(tmp_path: Path) -> None:
+    a = ablation_sweep(tmp_path / "seeds_a", "learned", {"full": [True]})
+    b = ablation_sweep(tmp_path / "seeds_b", "learned", {"full": [False]})
+    rep = build_report([a, b])
+    assert rep["ablations"] == ["full · seeds_a", "full · seeds_b"]
+    assert [rep["cells"]["lift"][c]["success_rate"] for c in rep["ablations"]] == [1.0, 0.0]
+    c = ablation_sweep(tmp_path / "other", "learned", {"full": [True]}, task="place")
+    assert "cover different tasks" not in to_markdown(build_report([a, b]))
+    assert "cover different tasks (tasks per column: full · other 1, full · seeds_a 1" in to_markdown(build_report([a, c, b]))
