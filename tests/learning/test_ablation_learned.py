@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 import pytest
 import yaml
@@ -46,10 +45,11 @@ def test_no_subtask_without_a_whole_task_actor_is_one_line_exit_2_until_task_che
 
 
 def test_the_learned_ablation_table_runs_four_rows_in_the_calibrated_loop(
-    trained: Path, task_trained: Path, tmp_path: Path, run_esk: Any
+    trained: Path, task_trained: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    sweep = tmp_path / "learned"
-    proc = run_esk(
+    monkeypatch.chdir(tmp_path)
+    sweep = tmp_path / "multirun" / "ablation_table" / "learned"  # the experiment's dir for this actor
+    code, _, err = esk(
         "run",
         "+experiment=ablation_table",
         "actor=learned",
@@ -60,9 +60,8 @@ def test_the_learned_ablation_table_runs_four_rows_in_the_calibrated_loop(
         "run.episodes=1",
         "seed=100000",
         "hydra/launcher=basic",
-        f"hydra.sweep.dir={sweep}",
     )
-    assert proc.returncode == 0, proc.stderr
+    assert code == 0, err
     rows = {}
     for path in sweep.rglob("summary.json"):
         summary = json.loads(path.read_text())
