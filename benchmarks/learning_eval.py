@@ -62,7 +62,10 @@ VARIANTS: dict[str, list[str]] = {
     # table instead of clearing it, so `one_chunk` still gives approach 3 chunks, grasp 2…; this deletes the table
     "one_chunk_strict": ["ablation=one_chunk", "~verifier.chunks"],
     # the four-way ablation in the suite model's calibrated loop (skip4_tol_wide); the schedule verifier of w/o Verify
-    # and one chunk has no tolerances, so those rows take the budget handling only
+    # and one chunk has no tolerances, so those rows take the budget handling only. The same through esk:
+    # `esk run +experiment=ablation_table actor=learned … calibration=learned_suite` (conf/calibration/), where the
+    # ablation's own settings win: w/o Verify keeps its episode-wide chunk budget, while here (overrides come last)
+    # SKIP4's 4 chunks per subgoal cap it too (reach_site 19/20 here, 13/20 there: benchmarks/results/learning.md)
     "full_cal": ["ablation=full", *SKIP4_TOL_WIDE],
     "no_verify_cal": ["ablation=no_verify", *SKIP4],
     "no_subtask_cal": ["ablation=no_subtask", *SKIP4_TOL_WIDE],
