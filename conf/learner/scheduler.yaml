@@ -36,3 +36,5 @@ grpo:                   # algo=grpo init=CHECKPOINT
   step_penalty: 0.0     # per scheduler decision
   eval_seeds: [100000, 100001, 100002, 100003, 100004, 100005, 100006, 100007]
   eval_every: 5
+  workers: 1            # rollout processes: 1 rolls out here; N > 1 on N loky workers (joblib's backend, as
+                        # hydra/launcher=local), each keeping its loop warm; -1: every core. Same rollouts either way

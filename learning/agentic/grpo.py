@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from engine import ConfigError
+from learning.agentic.grpo_pool import Job, RolloutPool, run_jobs, worker_count
 
 EPS = 1e-6
 
@@ -159,21 +160,30 @@ def compose_rollout(overrides: list[str]) -> dict[str, Any]:
 
 
 class Rollouts:
-    """The rollout loop: the config's env, actor, verifier and planner (frozen) with a given learned scheduler."""
+    """The rollout loop: the config's env, actor, verifier and planner (frozen) with a given learned scheduler.
 
-    def __init__(self, overrides: list[str]) -> None:
-        from engine import build_loop, validate_config
+    Composed from ``overrides`` (or given the composed ``config``) and validated at once; the loop and its env are
+    built on the first episode (a run whose rollouts go to worker processes never builds one here)."""
+
+    def __init__(self, overrides: list[str] | None = None, *, config: dict[str, Any] | None = None) -> None:
+        from engine import validate_config
 
         try:
-            self.v = validate_config(compose_rollout(list(overrides)))
+            self.config = config if config is not None else compose_rollout(list(overrides or []))
+            self.v = validate_config(self.config)
         except ConfigError:
             raise
         except Exception as e:  # noqa: BLE001 - a Hydra composition error names the override
             raise ConfigError("learner.grpo.overrides", f"cannot compose the rollout config ({str(e).splitlines()[0][:120]})") from None
-        self.loop, self.components = build_loop(self.v)
+        self.loop: Any = None
+        self.components: Any = None
 
     def run(self, scheduler: Any, seed: int, episode: int = 0) -> Rollout:
         """One episode from ``seed`` with ``scheduler``."""
+        if self.loop is None:
+            from engine import build_loop
+
+            self.loop, self.components = build_loop(self.v)
         counter = BlockCounter()
         self.loop.scheduler = scheduler
         result = self.loop.run_episode(seed, episode=episode, observers=[counter])
@@ -192,19 +202,32 @@ class Rollouts:
         )
 
     def close(self) -> None:
-        """Release the env."""
-        self.components.env.close()
+        """Release the env (if one was built)."""
+        if self.components is not None:
+            self.components.env.close()
+
+
+EVAL_SAMPLER = 7  # the evaluation sampler's seed: the same draws for every model
+
+
+def eval_jobs(seeds: list[int], mask: bool, sample: bool, temperature: float = 1.0) -> list[Job]:
+    """The evaluation episodes over ``seeds`` (episode i of seed i's position, the evaluation sampler)."""
+    return [Job(s, i, EVAL_SAMPLER, mask, sample, temperature) for i, s in enumerate(seeds)]
 
 
 def evaluate(rollouts: Rollouts, scheduler: Any, seeds: list[int], sample: bool = False) -> dict[str, float]:
     """Closed-loop success, invalid-decision rate (blocked / decisions) and mean decisions over ``seeds``, greedy or
     sampled (the sampler reseeded per episode from the episode seed: the same draws for every model)."""
-    scheduler.sample, old_seed = sample, scheduler.seed
-    scheduler.seed = 7
+    old_seed = scheduler.seed
     try:
-        rs = [rollouts.run(scheduler, s, i) for i, s in enumerate(seeds)]
+        rs = run_jobs(rollouts, lambda _: scheduler, eval_jobs(seeds, scheduler.mask, sample))
     finally:
         scheduler.seed = old_seed
+    return summarize(rs)
+
+
+def summarize(rs: list[Rollout]) -> dict[str, float]:
+    """Success, invalid-decision rate, mean decisions and the episode count of a set of evaluation rollouts."""
     dec = sum(r.decisions for r in rs)
     return {
         "success": float(np.mean([r.success for r in rs])),
@@ -223,6 +246,7 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     from learning.agentic.deploy import SCHEDULER_FORMAT, LearnedScheduler, build_net, load_checkpoint
 
     g = dict(learner.get("grpo") or {})
+    workers = worker_count(g.get("workers", 1))
     torch.set_num_threads(int(learner.get("threads", 1)))
     torch.manual_seed(seed)
     tensors, config = load_checkpoint(init, "init", SCHEDULER_FORMAT)
@@ -237,10 +261,8 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     except ConfigError:
         rollouts.close()
         raise
-    masked = bool(g.get("mask", False))
-    policy = LearnedScheduler(
-        net, config, rollouts.v.compiled, mask=masked, sample=True, temperature=float(g.get("temperature", 1.0)), seed=seed
-    )
+    masked, temperature = bool(g.get("mask", False)), float(g.get("temperature", 1.0))
+    policy = LearnedScheduler(net, config, rollouts.v.compiled, mask=masked, sample=True, temperature=temperature, seed=seed)
     greedy = {m: LearnedScheduler(net, config, rollouts.v.compiled, mask=m, sample=False, seed=seed) for m in (False, True)}
     policy_seed = policy.seed
     del here
@@ -258,7 +280,9 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     episodes, start = 0, 0
-    identity = json.dumps({"init": str(init), "seed": seed, "grpo": {k: v for k, v in g.items() if k not in ("iterations", "eval_every")}})
+    identity = json.dumps(
+        {"init": str(init), "seed": seed, "grpo": {k: v for k, v in g.items() if k not in ("iterations", "eval_every", "workers")}}
+    )
     state = ck.load_train_state(out / "checkpoint") if learner.get("resume", True) else None
     if state is not None:
         if str(state.get("identity")) != identity:
@@ -275,11 +299,22 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
         t0 -= float(state["wall_s"])
         log(f"resumed after iteration {start} ({episodes} rollout episodes) from {out / 'checkpoint'}")
 
+    pool = RolloutPool(rollouts.config, config, workers) if workers > 1 else None
+
+    def roll(jobs: list[Job]) -> list[Rollout]:
+        """The jobs' rollouts with the current weights: on the pool, or here (the policy, or a greedy scheduler)."""
+        if pool is not None:
+            return pool.run(net, jobs)
+        return run_jobs(rollouts, lambda job: policy if job.sample else greedy[job.mask], jobs)
+
     def log_eval(it: int) -> dict[str, Any]:
         net.eval()
         row: dict[str, Any] = {"iteration": it, "episodes": episodes, "wall_s": round(time.perf_counter() - t0, 1)}
-        for key, sched, sample in (("unmasked", greedy[False], False), ("masked", greedy[True], False), ("sampled", policy, True)):
-            e = evaluate(rollouts, sched, eval_seeds, sample=sample)
+        modes = (("unmasked", False, False, 1.0), ("masked", True, False, 1.0), ("sampled", masked, True, temperature))
+        rs = roll([j for _, m, sample, t in modes for j in eval_jobs(eval_seeds, m, sample, t)])
+        n = len(eval_seeds)
+        for i, (key, *_) in enumerate(modes):
+            e = summarize(rs[i * n : (i + 1) * n])
             row[f"success_{key}"], row[f"invalid_{key}"], row[f"decisions_{key}"] = e["success"], e["invalid_rate"], e["decisions"]
             tb.add_scalar(f"eval/success_{key}", e["success"], it)
             tb.add_scalar(f"eval/invalid_{key}", e["invalid_rate"], it)
@@ -325,20 +360,22 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
             returns, groups, valid = [], [], []
             succ, blocked, dec = [], 0, 0
             net.eval()
-            for gi, s in enumerate(cond):
-                for k in range(M):
-                    policy.seed = seed * 1000003 + it * 1009 + gi * 101 + k  # a different sampler per rollout
-                    r = rollouts.run(policy, s, episode=k)
-                    episodes += 1
-                    ep = len(returns)
-                    returns.append(float(r.success) - bp * r.blocked / max(r.decisions, 1) - sp * r.decisions)
-                    groups.append(gi)
-                    valid.append(not r.infra)
-                    succ.append(r.success)
-                    blocked += r.blocked
-                    dec += r.decisions
-                    rows.extend((p, ep) for p in r.proposals)
-                    blocked_rows.extend(p.step in r.blocked_steps for p in r.proposals)
+            # a different sampler per rollout, seeded from (seed, iteration, group, rollout)
+            jobs = [
+                Job(s, k, seed * 1000003 + it * 1009 + gi * 101 + k, masked, True, temperature)
+                for gi, s in enumerate(cond)
+                for k in range(M)
+            ]
+            for ep, r in enumerate(roll(jobs)):
+                episodes += 1
+                returns.append(float(r.success) - bp * r.blocked / max(r.decisions, 1) - sp * r.decisions)
+                groups.append(ep // M)
+                valid.append(not r.infra)
+                succ.append(r.success)
+                blocked += r.blocked
+                dec += r.decisions
+                rows.extend((p, ep) for p in r.proposals)
+                blocked_rows.extend(p.step in r.blocked_steps for p in r.proposals)
             net.train()
             n_rows = np.bincount([e for _, e in rows], minlength=len(returns)).clip(min=1)
             adv_ep = group_advantages(np.asarray(returns), np.asarray(groups), np.asarray(valid, dtype=bool))
@@ -383,6 +420,8 @@ def train_grpo(learner: dict[str, Any], init: str, out: Path, seed: int = 0, log
     finally:
         tb.close()
         rollouts.close()
+        if pool is not None:
+            pool.close()
     metrics = {
         **curve[-1],
         "train_s": round(time.perf_counter() - t0, 1),

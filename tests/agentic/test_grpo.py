@@ -168,3 +168,41 @@ def test_grpo_trains_the_sequence_scheduler(tmp_path: Path, toy_runs: dict[str, 
     a, _ = ck_load(sft / "checkpoint")
     b, cfg = ck_load(tmp_path / "g" / "checkpoint")
     assert cfg["model"] == "gru" and cfg["algo"] == "grpo" and any(not torch.equal(a[k], b[k]) for k in a)  # the update moved it
+
+
+def test_grpo_on_worker_processes_gives_the_serial_run(tmp_path: Path, toy_runs: dict[str, Path]) -> None:
+    sft = tmp_path / "sft"
+    train_scheduler({**TINY_SCHED, "steps": 20, "episodes": 1}, [str(toy_runs["clean"])], sft, seed=0, log=lambda _: None)
+    grpo = {
+        "overrides": ["+experiment=toy", "loop.budgets.steps=60", DROP],
+        "seeds": [1, 2, 3],
+        "groups": 2,
+        "group_size": 3,
+        "iterations": 2,
+        "epochs": 1,
+        "kl": 0.05,
+        "eval_seeds": [100000, 100001],
+        "eval_every": 1,
+    }
+    for workers in (1, 2):
+        train_grpo(
+            {**TINY_SCHED, "grpo": {**grpo, "workers": workers}}, str(sft / "checkpoint"), tmp_path / f"w{workers}", log=lambda _: None
+        )
+    read = lambda d, f: json.loads((tmp_path / d / f).read_text())
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    assert read("w1", "rollouts.json") == read("w2", "rollouts.json") and len(read("w1", "rollouts.json")) == 2
+    assert strip(read("w1", "curve.json")) == strip(read("w2", "curve.json"))
+    a, _ = ck_load(tmp_path / "w1" / "checkpoint")
+    b, _ = ck_load(tmp_path / "w2" / "checkpoint")
+    s, _ = ck_load(sft / "checkpoint")
+    assert all(torch.equal(a[k], b[k]) for k in a) and any(not torch.equal(a[k], s[k]) for k in a)  # same update, and one
+
+
+@pytest.mark.parametrize("workers", [0, -2, 1.5, "two", True])
+def test_a_bad_worker_count_names_the_key(workers: object, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as e:
+        train_grpo({**TINY_SCHED, "grpo": {"workers": workers}}, str(tmp_path / "none"), tmp_path / "g", log=lambda _: None)
+    assert str(e.value) == (
+        f"learner.grpo.workers: {workers!r} is not a number of rollout worker processes; "
+        "use 1 (serial, in this process), N > 1 worker processes, or -1 for every core"
+    )
