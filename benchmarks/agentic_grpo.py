@@ -3,6 +3,7 @@
     nice -n 10 .venv/bin/python benchmarks/agentic_grpo.py --iterations 20 --out benchmarks/results/agentic_grpo.json
     nice -n 19 .venv/bin/python benchmarks/agentic_grpo.py --task lift_brick --iterations 12 --eval-every 2 \
         --out benchmarks/results/agentic_grpo_lift.json          # dm_control, expert actor, oracle verifier
+    .venv/bin/python benchmarks/agentic_grpo.py --time-workers 2 --workers 2 --iterations 3   # wall time, 1 vs 2 workers
 
 ``--task``: ``toy_pick`` (default; the toy world, ``drop_held`` at the 3rd chunk) or a dm_control task (the
 expert actor and the oracle verifier of the task's config, ``drop_held`` on the first ``lift`` chunk), both with
@@ -20,6 +21,11 @@ Evaluation: greedy unmasked, greedy masked, and sampled unmasked (the policy GRP
 same sampler seeds for every model).
 
 Prints and writes the two curves (success, invalid-decision rate) with episode counts and wall times.
+
+``--workers N``: GRPO's rollouts on N loky worker processes (``learner.grpo.workers``). ``--time-workers R``: instead
+of the curves, R interleaved rounds of the same GRPO run (``--iterations``, evaluations included) with 1 and with
+``--workers`` processes, each into a fresh dir: wall times, the load average around each run, and whether the
+rollout histories, curves and weights are equal (``agentic_grpo_workers[_TASK].json``).
 """
 
 from __future__ import annotations
@@ -47,9 +53,11 @@ def main() -> None:
     ap.add_argument("--loop-steps", type=int, default=200, help="loop.budgets.steps of every rollout (a stuck episode ends)")
     ap.add_argument("--root", default=None, help="data and run dirs (default outputs/agentic/grpo[_TASK])")
     ap.add_argument("--out", default=None, help="result JSON (default benchmarks/results/agentic_grpo[_TASK].json)")
+    ap.add_argument("--workers", type=int, default=1, help="learner.grpo.workers: rollout processes (1: this one)")
+    ap.add_argument("--time-workers", type=int, default=0, help="R > 0: time R interleaved rounds of 1 vs --workers")
     a = ap.parse_args()
     suffix = "" if a.task == "toy_pick" else f"_{a.task}"
-    a.out = a.out or str(RESULTS / f"agentic_grpo{suffix}.json")
+    a.out = a.out or str(RESULTS / f"agentic_grpo{'_workers' if a.time_workers else ''}{suffix}.json")
     from learning.agentic.deploy import LearnedScheduler
     from learning.agentic.grpo import Rollouts, evaluate, train_grpo
     from learning.agentic.train import train_scheduler
@@ -98,7 +106,11 @@ def main() -> None:
         "step_penalty": 0.0,
         "eval_seeds": seeds,
         "eval_every": a.eval_every,
+        "workers": a.workers,
     }
+    if a.time_workers:
+        _time_workers(a, {**base, "grpo": g}, root, rollout)
+        return
     t_grpo = time.perf_counter()
     gm = train_grpo({**base, "grpo": g}, str(root / "weak" / "checkpoint"), root / "grpo_run", seed=0, log=lambda m: print(m, flush=True))
     grpo_s = time.perf_counter() - t_grpo
@@ -167,6 +179,63 @@ def main() -> None:
     write_json(Path(a.out), result)
     _plot(curve, sft_curve, Path(a.out).with_suffix(".png"))
     print(f"wrote {a.out}", flush=True)
+
+
+def _time_workers(a: Any, learner: dict[str, Any], root: Path, rollout: list[str]) -> None:
+    """R interleaved rounds of the same GRPO run with 1 and with ``--workers`` processes; wall times and equality."""
+    import itertools
+    import json
+    import os
+    import shutil
+    import statistics
+
+    import torch
+
+    from learning.agentic.grpo import train_grpo
+    from learning.checkpoint import load
+
+    counts = (1, a.workers if a.workers > 1 else 2)
+    runs: list[dict[str, Any]] = []
+    for r in range(a.time_workers):
+        for w in counts:
+            out = root / f"workers_{w}"
+            shutil.rmtree(out, ignore_errors=True)
+            load_before, t = os.getloadavg()[0], time.perf_counter()
+            said: list[tuple[float, str]] = []
+            m = train_grpo(
+                {**learner, "grpo": {**learner["grpo"], "workers": w}},
+                str(root / "weak" / "checkpoint"),
+                out,
+                log=lambda s, t=t, said=said: said.append((time.perf_counter() - t, s)),
+            )
+            row = {"round": r, "workers": w, "wall_s": round(time.perf_counter() - t, 2), "load1_before": load_before}
+            # the first evaluation (the pool's start-up included), then each iteration's rollouts + update
+            ends = [x for x, s in said if " rollouts " in s]
+            row["first_eval_s"] = round(next(x for x, s in said if s.startswith("iteration 0:")), 2)
+            steps = [b - a for a, b in itertools.pairwise(ends)]
+            row["per_iteration_s"] = round(statistics.median(steps), 3) if steps else None
+            row |= {"load1_after": os.getloadavg()[0], "rollout_episodes": m["rollout_episodes"]}
+            runs.append(row)
+            print(row, flush=True)
+        strip = lambda d: [{k: v for k, v in x.items() if k != "wall_s"} for x in json.loads((root / d / "curve.json").read_text())]
+        same_rollouts = all(
+            (root / f"workers_{w}" / "rollouts.json").read_text() == (root / "workers_1" / "rollouts.json").read_text() for w in counts
+        )
+        wa, wb = (load(root / f"workers_{w}" / "checkpoint")[0] for w in counts)
+        same = same_rollouts and strip("workers_1") == strip(f"workers_{counts[1]}") and all(torch.equal(wa[k], wb[k]) for k in wa)
+        runs[-1]["equal_to_serial"] = same
+    walls = {w: [x["wall_s"] for x in runs if x["workers"] == w] for w in counts}
+    result = {
+        "rollout_overrides": rollout,
+        "grpo": {k: v for k, v in learner["grpo"].items() if k not in ("overrides", "workers")},
+        "workers": list(counts),
+        "cpus": os.cpu_count(),
+        "runs": runs,
+        "median_wall_s": {str(w): statistics.median(v) for w, v in walls.items()},
+        "equal_to_serial": all(x.get("equal_to_serial", True) for x in runs),
+    }
+    write_json(Path(a.out), result)
+    print(f"wrote {a.out}: {result['median_wall_s']}, equal {result['equal_to_serial']}", flush=True)
 
 
 def _plot(curve: list[dict[str, Any]], sft: list[dict[str, Any]], path: Path) -> None:

@@ -1,6 +1,7 @@
 """GRPO's rollouts on worker processes (``learner.grpo.workers``): joblib's loky backend, as ``hydra/launcher=local``.
 
-Each iteration's G×M rollouts and the evaluation episodes are split into one contiguous share per worker. A worker
+Each iteration's G×M rollouts and the evaluation episodes are split into contiguous shares, ``SHARES`` per worker
+(a worker slowed by another process on its core hands the rest to the others), taken by whichever is free. A worker
 builds the rollout loop (env, actor, verifier, planner) once, from the config the main process composed (so an
 ``esk train`` inside a Hydra app and a fresh worker roll out the same config), and keeps it warm across iterations
 in a per-process cache keyed by that config; every share carries the scheduler's current weights (numpy arrays)
@@ -22,6 +23,7 @@ from engine import ConfigError
 #: Per worker process: config key -> (rollouts, net, {(mask, sample, temperature): scheduler}).
 _WARM: dict[str, tuple[Any, Any, dict[tuple[bool, bool, float], Any]]] = {}
 
+SHARES = 4  # shares per worker and call
 _ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
 
@@ -100,7 +102,7 @@ class RolloutPool:
     def run(self, net: Any, jobs: list[Job]) -> list[Any]:
         """The ``Rollout`` of every job, in the order of ``jobs``."""
         weights = {k: v.detach().cpu().numpy().copy() for k, v in net.state_dict().items()}
-        n = -(-len(jobs) // self.workers)
+        n = max(-(-len(jobs) // (SHARES * self.workers)), 1)
         shares = [jobs[i : i + n] for i in range(0, len(jobs), n)]
         futures = [self.executor.submit(_share, self.key, self.config, self.sched_config, weights, s) for s in shares]
         return [r for f in futures for r in f.result()]
