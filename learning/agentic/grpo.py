@@ -16,7 +16,10 @@ Resumable: after every iteration the checkpoint dir gets the weights and ``train
 iteration, rollout count, curve and per-iteration history; loaded with ``weights_only=True``). A rerun into the same
 ``out`` (``learner.resume``, true by default) continues after the last finished iteration; rollout samplers are
 seeded from (seed, iteration, group, rollout), so a killed and resumed run gives the weights of an uninterrupted one.
-The rerun must have the same init and GRPO settings (``iterations`` and ``eval_every`` may grow).
+The rerun must have the same init and GRPO settings (``iterations`` and ``eval_every`` may grow, ``workers`` may change).
+
+``workers`` > 1 runs the rollouts and evaluation episodes on that many worker processes
+(:mod:`learning.agentic.grpo_pool`, joblib's loky backend) with the same seeds: the run is the serial one.
 """
 
 from __future__ import annotations
