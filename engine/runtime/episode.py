@@ -43,15 +43,13 @@ class Episode:
         self._next_request_id = next_request_id
         self._failure_kind = compiled.roles.failure if compiled.roles.failure in compiled.dag.depends_on else None
         self._subgoal_kind = compiled.roles.subgoal
-        self._value_types = compiled.value_types
-        self._dependents = compiled.dag.dependents
 
     # ------------------------------------------------------------ the store
 
     def write(self, kind: str, value: Any, producer: str) -> Artifact:
         """Store a new version of ``kind`` (checked against its declared value type) and announce it,
         with whatever it made stale."""
-        expected = self._value_types.get(kind)
+        expected = self.compiled.value_types.get(kind)
         if expected is not None and not isinstance(value, expected):
             raise ContractViolation(
                 f"'{producer}' wrote a {type(value).__name__} as '{kind}', which the loop declares as type '{self.compiled.spec.artifacts[kind].type}'"
@@ -59,7 +57,18 @@ class Episode:
         state = self.state
         before = self._fresh_dependents(kind)
         art = state.store.write(kind, value, producer, state.step)
-        self.emit(ArtifactWritten(state.step, kind, art.version, producer, dict(art.deps), art.world, summarize(value), value))
+        self.emit(
+            ArtifactWritten(
+                state.step,
+                kind=kind,
+                version=art.version,
+                producer=producer,
+                deps=dict(art.deps),
+                world=art.world,
+                summary=summarize(value),
+                value=value,
+            )
+        )
         self._announce_stale(kind, before)
         return art
 
@@ -71,11 +80,8 @@ class Episode:
         self._announce_stale(kind, before)
 
     def _fresh_dependents(self, kind: str) -> list[str]:
-        dependents = self._dependents.get(kind)
-        if not dependents:
-            return []
-        is_fresh = self.state.store.is_fresh
-        return [k for k in dependents if is_fresh(k)]
+        store = self.state.store
+        return [k for k in store.dag.dependents.get(kind, ()) if store.is_fresh(k)]
 
     def _announce_stale(self, kind: str, before: list[str]) -> None:
         """A new version of ``kind`` (or none at all) leaves every dependent inconsistent with it, so what was

@@ -7,7 +7,6 @@ the compact context a scheduler sees live is exactly the one a dataset rebuilds 
 from __future__ import annotations
 
 import dataclasses
-import operator
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -24,8 +23,10 @@ class Event:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (values of artifact events are encoded by the trace writer)."""
-        keys, values = _FIELDS[type(self)]
-        return dict(zip(keys, values(self)))
+        out = {"type": self.type}
+        for f in _FIELDS[type(self)]:
+            out[f] = getattr(self, f)
+        return out
 
 
 @dataclass(slots=True)
@@ -207,16 +208,7 @@ EVENT_TYPES: dict[str, type[Event]] = {
         ModelCalled,
     )
 }
-
-
-def _keys(cls: type[Event]) -> tuple[str, ...]:
-    return ("type", *(f.name for f in dataclasses.fields(cls)))
-
-
-#: Per event class: its JSON keys ("type" first, then the fields) and one getter returning their values.
-_FIELDS: dict[type[Event], tuple[tuple[str, ...], Any]] = {
-    cls: (_keys(cls), operator.attrgetter(*_keys(cls))) for cls in EVENT_TYPES.values()
-}
+_FIELDS: dict[type[Event], tuple[str, ...]] = {cls: tuple(f.name for f in dataclasses.fields(cls)) for cls in EVENT_TYPES.values()}
 
 
 def event_from_dict(data: dict[str, Any]) -> Event:

@@ -28,10 +28,7 @@ class Wrapper:
 
 
 class Timed(Wrapper):
-    """Adds the wall time of every method call of ``inner`` to ``timers[key]``.
-
-    A method's timed version is made on first use and kept (the next lookup finds it without ``__getattr__``);
-    other attributes are read from ``inner`` every time."""
+    """Adds the wall time of every method call of ``inner`` to ``timers[key]``."""
 
     def __init__(self, inner: Any, timers: Counter[str], key: str) -> None:
         super().__init__(inner)
@@ -50,7 +47,6 @@ class Timed(Wrapper):
             finally:
                 timers[key] += time.perf_counter() - t0
 
-        self.__dict__[name] = timed
         return timed
 
 

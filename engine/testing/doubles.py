@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,10 +24,6 @@ from engine.types import ActionSpec, ActRequest, Observation, Subgoal, Verdict, 
 
 DT = 0.05  # distance per step at full speed
 GRASP_RADIUS = 0.03
-
-
-def _clip(x: float, lo: float, hi: float) -> float:
-    return max(lo, min(x, hi))
 
 
 class ToyRegion(BaseModel):
@@ -123,12 +118,11 @@ class ToyEnv:
 
     def step(self, action: np.ndarray) -> None:
         """Move, open or close; attach the nearest object when closing on it."""
-        vx, vy, grip = np.asarray(action, float).tolist()  # three floats: plain Python is ~5x cheaper than numpy
-        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(grip)):
+        a = np.asarray(action, float)
+        if not np.isfinite(a).all():
             raise InfraFailure("physics_diverged", "non-finite action reached the toy world")
-        x, y = self._gripper.tolist()
-        self._gripper = np.array((x + _clip(vx, -1.0, 1.0) * DT, y + _clip(vy, -1.0, 1.0) * DT))
-        self._closure = _clip(self._closure + 0.25 * _clip(grip, -1.0, 1.0), 0.0, 1.0)
+        self._gripper = self._gripper + np.clip(a[:2], -1, 1) * DT
+        self._closure = float(np.clip(self._closure + 0.25 * np.clip(a[2], -1, 1), 0, 1))
         if self._held is not None:
             if self._closure < 0.5:
                 self._held = None

@@ -26,7 +26,6 @@ def test_timed_forwards_times_every_call_and_reads_plain_attributes_afresh() -> 
     timed = Timed(inner, timers, "actor")
     assert timed.act(3) == 6 and timed.act(4) == 8 and inner.calls == 2
     assert timers["actor"] > 0
-    assert "act" in vars(timed)  # the timed method is made once, then found directly
     inner.steps = 7
     assert timed.steps == 7  # a plain attribute is never cached
     assert timed.unwrapped is inner and Timed(timed, timers, "x").unwrapped is inner
