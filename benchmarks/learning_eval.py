@@ -28,40 +28,38 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from engine import build_loop, compose, load_all, validate_config
 
-#: A spent chunk budget skips the subgoal, 4 chunks per subgoal (model A's calibration).
-SKIP4 = ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=4"]
-#: The oracle's tolerances widened (verifier.tolerances; the defaults fit the expert's ~2 mm); the oracle's only.
-TOL_WIDE = [
-    "verifier.tolerances.xy=0.018",
-    "verifier.tolerances.hover_yaw=0.4",
-    "verifier.tolerances.fine_xy=0.012",
-    "verifier.tolerances.fine_z=0.012",
-    "verifier.tolerances.yaw=0.25",
-]
+#: A spent chunk budget skips the subgoal (the loop moves on) instead of retrying it from scratch.
+SKIP = "loop.skills.recover.params.strategies.budget_exhausted=skip"
+
+
+def chunks(n: int) -> str:
+    """``n`` chunks per subgoal."""
+    return f"loop.budgets.chunks_per_subgoal={n}"
+
+
+#: Skip a spent budget, 4 chunks per subgoal (model A's calibration).
+SKIP4 = [SKIP, chunks(4)]
+#: The oracle's tolerances widened (the defaults fit the expert's ~2 mm): conf/verifier/oracle_learned_suite.yaml,
+#: the verifier of calibration=learned_suite; the oracle rows only.
+TOL_WIDE = ["verifier=oracle_learned_suite"]
 SKIP4_TOL_WIDE = [*SKIP4, *TOL_WIDE]
 #: Loop settings a learned actor may need (calibrated on training seeds, never on evaluation seeds).
 VARIANTS: dict[str, list[str]] = {
     "default": [],
-    # a subgoal whose chunk budget is spent is skipped (the loop moves on) instead of retried from scratch
-    "skip_on_budget": ["loop.skills.recover.params.strategies.budget_exhausted=skip"],
-    "skip_on_budget_4": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=4"],
-    "skip_on_budget_8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8"],
+    "skip_on_budget": [SKIP],
+    "skip_on_budget_4": SKIP4,
+    "skip_on_budget_8": [SKIP, chunks(8)],
     # half-length chunks (verified twice as often: a subgoal done mid-chunk wastes less time), same steps per subgoal
-    "skip8_h8": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=8", "actor.horizon=8"],
-    # skip_on_budget_4 with the oracle's tolerances widened (verifier.tolerances; the defaults fit the expert's ~2 mm)
+    "skip8_h8": [SKIP, chunks(8), "actor.horizon=8"],
+    # skip_on_budget_4 with the oracle's tolerances widened
     "skip4_tol_wide": SKIP4_TOL_WIDE,
     # the same, and a missed grasp re-approaches (regrasp: approach..grasp again) instead of closing again in place
     "skip4_tol_wide_regrasp": [*SKIP4_TOL_WIDE, "+loop.skills.recover.params.strategies.grasp_failed=regrasp"],
     # skip4_tol_wide with 6 chunks per subgoal; with half-length chunks and 8 per subgoal (same steps, verified twice as
     # often); with a spent budget retried from scratch instead of skipped
-    "skip6_tol_wide": ["loop.skills.recover.params.strategies.budget_exhausted=skip", "loop.budgets.chunks_per_subgoal=6", *TOL_WIDE],
-    "skip8_h8_tol_wide": [
-        "loop.skills.recover.params.strategies.budget_exhausted=skip",
-        "loop.budgets.chunks_per_subgoal=8",
-        "actor.horizon=8",
-        *TOL_WIDE,
-    ],
-    "retry4_tol_wide": ["loop.budgets.chunks_per_subgoal=4", *TOL_WIDE],
+    "skip6_tol_wide": [SKIP, chunks(6), *TOL_WIDE],
+    "skip8_h8_tol_wide": [SKIP, chunks(8), "actor.horizon=8", *TOL_WIDE],
+    "retry4_tol_wide": [chunks(4), *TOL_WIDE],
     # the paper's four-way ablation (§5.5), each a config group; no_subtask takes --task-checkpoint (an actor
     # trained with learner.conditioning=task on the same data: the subgoal is neither shown nor learned)
     "full": ["ablation=full"],

@@ -226,9 +226,7 @@ def report_app(cfg: DictConfig) -> None:
     from engine.report.writer import write_report
 
     v, _ = resolve(cfg)
-    if not v.app.report.dirs():
-        raise ConfigError("report.dir", "no run or sweep directory given", hint="usage: esk report DIR [DIR…]")
-    for root in v.app.report.dirs():
+    for root in v.app.report.dirs():  # none given: write_report says so
         _check_report_dir(root)
     write_report(v.app.report, wide_console())
 
@@ -244,9 +242,14 @@ def _check_report_dir(root: str) -> None:
             value=root,
             hint="give the run or sweep dir of `esk run` (it holds summary.json files)",
         )
-    found = [p for p in Path(root).rglob("summary.json") if "report" not in p.relative_to(root).parts]
-    if not found:
-        raise ConfigError("report.dir", f"'{root}' holds no summary.json", value=root, hint="give the run or sweep dir of `esk run`")
+    from engine.report.report import find_summaries
+
+    try:
+        found = find_summaries(root)
+    except EskError:
+        raise ConfigError(
+            "report.dir", f"'{root}' holds no summary.json", value=root, hint="give the run or sweep dir of `esk run`"
+        ) from None
     for path in found:
         try:
             data = json.loads(path.read_bytes().decode("utf-8"))
