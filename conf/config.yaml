@@ -40,6 +40,10 @@ serve:             # `esk serve actor=expert|learned`: our actor behind the Open
   api_key_env: null  # name of an environment variable holding the API key clients must send
   max_frame_mb: 64   # larger frames are refused
 
+collect:           # `esk collect actor=learned actor.checkpoint=… collect.teacher=expert`: DAgger (learning/dagger.py)
+  teacher: null    # an actor whose chunks label the states the run's actor reaches (null: the actor's own chunks are the labels)
+  teacher_share: 0.5  # the chance each executed chunk is the teacher's (only those frames are labels)
+
 report:
   dir: null        # `esk report DIR` sets it
   out: null        # default: DIR/report

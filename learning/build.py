@@ -93,6 +93,10 @@ def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = 
     first = np.ones(n, dtype=bool)
     first[1:] = which[1:] != which[:-1]
     columns["request.live"] = first  # this frame's observation is the live request's own
+    labels = arrays.get("request/label")  # absent in recordings made before DAgger: every chunk was a label
+    if labels is not None and len(labels) != len(requests):
+        raise ConfigError(str(path), f"request/label: {len(labels)} values for {len(requests)} requests")
+    columns["action.label"] = np.ones(n, dtype=bool) if labels is None else labels.astype(bool)[which]
     columns["request.subgoal_index"] = np.array([r["subgoal_index"] for r in req], dtype=np.int64)
     columns["request.chunks_on_subgoal"] = np.array([r["chunks_on_subgoal"] for r in req], dtype=np.int64)
     columns["request.horizon"] = np.array([r["horizon"] for r in req], dtype=np.int64)
@@ -293,6 +297,7 @@ def build(
                     "success": bool(m.get("success", False)),
                     "recoveries": int(m.get("recoveries", 0)),
                     "recovered": bool(m.get("success")) and int(m.get("recoveries", 0)) > 0,
+                    "teacher": str(m.get("teacher") or ""),  # DAgger: whose chunks are this episode's labels ("": all of them are)
                     "agent_failures": int(m.get("agent_failures", 0)),
                     "infra_failures": int(m.get("infra_failures", 0)),
                     "source": m["source"],

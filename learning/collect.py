@@ -1,5 +1,9 @@
 """``esk collect``: run the loop with the expert and record what the actor was given and what ran.
 
+With ``collect.teacher=expert`` the run's actor (a learned one) drives and the teacher labels the states it
+reaches (DAgger, :mod:`learning.dagger`): each chunk executed is the teacher's with probability
+``collect.teacher_share``, and only those frames are labels.
+
 Same config and overrides as ``esk run`` (``-m`` sweeps over tasks and seeds run on any Hydra launcher).
 The run dir holds what ``esk run`` writes (``summary.json``, ``config.yaml``, ``traces/``) plus
 ``recordings/episode_NNNN.npz``: every live ``ActRequest`` (without the privileged ``world``), the chunk
@@ -21,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from engine import TraceWriter, build_loop, load_all, validate_config
 from engine.app.cli import CONFIG
+from learning.dagger import TeacherMix, collect_spec, teacher_for
 from learning.record import Recorder, RecordingActor, RecordingEnv
 
 RECORDINGS = "recordings"
@@ -34,6 +39,7 @@ def recording_path(run_dir: Path, episode: int) -> Path:
 def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) -> dict[str, Any]:
     """Run ``run.episodes`` recorded episodes from seed ``seed`` into ``out``; return the summary."""
     app = v.app
+    spec = collect_spec(resolved)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(resolved)), encoding="utf-8")
     summary_path = out / "summary.json"
@@ -53,6 +59,8 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
         "loop": app.loop.name,
         "seed": app.seed,
         "collect": True,
+        "teacher": spec.teacher,
+        "teacher_share": spec.teacher_share if spec.teacher else None,
     }
     if todo:
         loop, c = build_loop(v)
@@ -60,12 +68,18 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
         # innermost: the env records what was executed, the actor what it was asked (wrappers keep ``.inner``)
         loop.env.inner = RecordingEnv(loop.env.inner, recorder)
         actor = loop.components.get("actor")
+        mix = None
+        teacher = teacher_for(spec, c.env)
         if actor is not None:
+            if teacher is not None:
+                mix = actor.inner = TeacherMix(actor.inner, teacher, spec.teacher_share)
             actor.inner = RecordingActor(actor.inner, recorder, c.env)
         try:
             for i in todo:
                 t0 = time.perf_counter()
                 seed = app.seed + i
+                if mix is not None:
+                    mix.start(seed)
                 trace = out / "traces" / f"episode_{i:04d}.jsonl"
                 writer = (
                     TraceWriter(trace, values=app.run.trace.values, inline_max=app.run.trace.inline_max) if app.run.trace.enabled else None
@@ -90,6 +104,7 @@ def collect(v: Any, resolved: dict[str, Any], out: Path, *, log: Any = print) ->
                     "blocked": row["blocked"],
                     "action_spec": _spec(c.env.action_spec),
                     "entity_kinds": dict(c.env.entities()),  # the task's names and kinds (which are remembered)
+                    "teacher": header["teacher"],  # the labels are this teacher's on the actor's states (DAgger), or None
                 }
                 recorder.episode.save(recording_path(out, i), meta)
                 rows[i] = row

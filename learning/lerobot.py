@@ -152,6 +152,7 @@ def frame_table(
     cols["index"] = pa.array(np.arange(start_index, start_index + n, dtype=np.int64))
     cols["task_index"] = pa.array(np.array([task_ids[t] for t in ep.tasks], dtype=np.int64))
     cols["request.live"] = pa.array(np.asarray(ep.columns["request.live"], dtype=bool))
+    cols["action.label"] = pa.array(np.asarray(ep.columns["action.label"], dtype=bool))
     for key in REQUEST_INT:
         cols[key] = pa.array(np.asarray(ep.columns[key], dtype=np.int64))
     for key in REQUEST_STR:
@@ -197,6 +198,7 @@ def feature_info(
     for key in ("frame_index", "episode_index", "index", "task_index", *REQUEST_INT):
         feats[key] = {"dtype": "int64", "shape": [1], "names": None}
     feats["request.live"] = {"dtype": "bool", "shape": [1], "names": None}
+    feats["action.label"] = {"dtype": "bool", "shape": [1], "names": None}  # false: the learner's chunk (DAgger), not a label
     for key in REQUEST_STR:
         feats[key] = {"dtype": "string", "shape": [1], "names": None}
     if language:
@@ -256,6 +258,12 @@ class LeRobotDataset:
         valid = col.is_valid().to_numpy(zero_copy_only=False)
         out[valid] = flat.reshape(-1, d) if flat.size else flat.reshape(0, d)
         return out
+
+    def labels(self) -> np.ndarray:
+        """Per frame: its action is a label (false: a DAgger learner's chunk). Datasets from before the column: all."""
+        if "action.label" not in self.frames.column_names:
+            return np.ones(self.frames.num_rows, dtype=bool)
+        return self.frames.column("action.label").to_numpy(zero_copy_only=False).astype(bool)
 
     def video(self, camera: str, episode: int) -> np.ndarray:
         """An episode's frames of ``camera``."""

@@ -55,6 +55,7 @@ class EpisodeRecording:
     frame_steps: list[int] = field(default_factory=list)
     frame_request: list[int] = field(default_factory=list)
     frame_privileged: list[dict[str, np.ndarray]] = field(default_factory=list)
+    labels: list[bool] = field(default_factory=list)  # per request: its executed chunk is a label (the teacher's, or a demonstration)
     _fresh: bool = False  # the next step is the first of the latest request's chunk
 
     def save(self, path: Path, meta: Mapping[str, Any]) -> None:
@@ -64,6 +65,7 @@ class EpisodeRecording:
             "frame/step": np.asarray(self.frame_steps, dtype=np.int64),
             "frame/request": np.asarray(self.frame_request, dtype=np.int64),
             "request/step": np.asarray(self.request_steps, dtype=np.int64),
+            "request/label": np.asarray(self.labels, dtype=bool),
         }
         for prefix, rows in (
             ("frame/obs/", self.frame_obs),
@@ -99,7 +101,11 @@ def _actions_of(reply: Any) -> Any:
 
 
 class RecordingActor:
-    """An actor wrapper that records each live request and the chunk returned for it."""
+    """An actor wrapper that records each live request and the chunk returned for it.
+
+    The chunk is a label unless the wrapped actor says otherwise (``labelled``: a :class:`learning.dagger.TeacherMix`
+    that executed its learner's chunk).
+    """
 
     def __init__(self, inner: Any, recorder: Recorder, env: Any) -> None:
         self.inner, self._rec, self._env = inner, recorder, env
@@ -116,6 +122,7 @@ class RecordingActor:
         ep.request_steps.append(int(self._env.steps))
         reply = self.inner.act(request)
         ep.chunks.append(np.array(_actions_of(reply), dtype=np.float32))
+        ep.labels.append(bool(getattr(self.inner, "labelled", True)))
         ep._fresh = True
         return reply
 

@@ -1,5 +1,8 @@
 """Training samples from a dataset: each frame's request → features, and its chunk label cut at the subgoal boundary.
 
+Frames whose action is no label (``action.label`` false: a DAgger learner's chunk) are never a sample, and a
+label stops where they start.
+
 A frame's request is rebuilt from its own columns (``observation.features.*``, the task string = subgoal text,
 ``request.*``), never from privileged state, and turned into numbers by :mod:`learning.features` — the code
 the deployed actor runs on a live request.
@@ -27,15 +30,21 @@ class Samples:
     actions: np.ndarray  # (N, D) float32
     segment_end: np.ndarray  # (N,) exclusive end row of the frame's subgoal segment (labels stop there)
     episode: np.ndarray  # (N,) episode index
+    labelled: np.ndarray  # (N,) bool: the frame's action is a label (only those rows are samples)
+
+    def rows(self, episodes: np.ndarray) -> np.ndarray:
+        """The sample rows of ``episodes``: their frames whose action is a label."""
+        return np.flatnonzero(np.isin(self.episode, episodes) & self.labelled)
 
 
-def segment_ends(episode: np.ndarray, segment: np.ndarray) -> np.ndarray:
-    """For every frame, the first row after its (episode, subgoal segment) run: chunk labels never cross it."""
+def segment_ends(episode: np.ndarray, segment: np.ndarray, labelled: np.ndarray | None = None) -> np.ndarray:
+    """For every frame, the first row after its (episode, subgoal segment, labelled) run: chunk labels never cross it."""
     n = len(episode)
+    labelled = np.ones(n, dtype=bool) if labelled is None else labelled
     end = np.empty(n, dtype=np.int64)
     nxt = n
     for t in range(n - 1, -1, -1):
-        if t < n - 1 and (episode[t] != episode[t + 1] or segment[t] != segment[t + 1]):
+        if t < n - 1 and (episode[t] != episode[t + 1] or segment[t] != segment[t + 1] or labelled[t] != labelled[t + 1]):
             nxt = t + 1
         end[t] = nxt
     return end
@@ -100,4 +109,5 @@ def build_samples(
     episode = ds.frames.column("episode_index").to_numpy()
     segment = ds.frames.column("subgoal.segment").to_numpy()
     actions = ds.column("action")
-    return Samples(feats, subgoal_ids, task_ids, actions, segment_ends(episode, segment), episode)
+    labelled = ds.labels()
+    return Samples(feats, subgoal_ids, task_ids, actions, segment_ends(episode, segment, labelled), episode, labelled)

@@ -34,13 +34,20 @@ TRAIN_CONFIG = {**CONFIG, "config_name": "train"}
 
 
 def select_episodes(ds: Any, cfg: dict[str, Any]) -> np.ndarray:
-    """Episode indices to learn from: successes only (by default), chosen tasks, at most N per task (first by seed)."""
+    """Episode indices to learn from: successes only (by default), chosen tasks, at most N per task (first by seed).
+
+    An episode a teacher labelled on a learner's states (DAgger) is kept whatever its outcome (``relabelled``,
+    default true; false leaves those out): the teacher's chunks are right where the learner failed too.
+    """
     ep = ds.episodes.to_pydict()
+    teacher = ep.get("teacher") or [""] * len(ep["episode_index"])
     keep = []
     per_task: dict[str, int] = {}
     order = sorted(range(len(ep["episode_index"])), key=lambda i: (ep["task_name"][i], ep["seed"][i]))
     for i in order:
-        if cfg.get("successes_only", True) and not ep["success"][i]:
+        if teacher[i] and not cfg.get("relabelled", True):
+            continue
+        if not teacher[i] and cfg.get("successes_only", True) and not ep["success"][i]:
             continue
         if cfg.get("tasks") and ep["task_name"][i] not in cfg["tasks"]:
             continue
@@ -128,8 +135,8 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     s = build_samples(ds, state_keys, vocab, conditioning)
     log(f"samples: {len(s.feats)} frames, {s.feats.shape[1]} features, {len(vocab.tokens)} words ({time.perf_counter() - t0:.1f}s)")
     train_eps, eval_eps = split_episodes(ds, learner, seed)
-    train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
-    eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
+    train_rows = s.rows(train_eps)
+    eval_rows = s.rows(eval_eps)
     f_mean = s.feats[train_rows].mean(0)
     f_std = np.maximum(s.feats[train_rows].std(0), 1e-3)
     a_mean = s.actions[train_rows].mean(0)

@@ -180,8 +180,8 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         s = build_samples(ds, state_keys, vocab, object_readings=readings(p, y))
         feats_by_copy.append(s.feats)
     assert s is not None
-    train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
-    eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
+    train_rows = s.rows(train_eps)
+    eval_rows = s.rows(eval_eps)
     f_mean, f_std = feats_by_copy[0][train_rows].mean(0), np.maximum(feats_by_copy[0][train_rows].std(0), 1e-3)
     a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
     feats_t = torch.from_numpy(np.stack([((f - f_mean) / f_std).astype(np.float32) for f in feats_by_copy]))

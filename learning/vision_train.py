@@ -124,8 +124,8 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     images = decode_images(ds, cameras, np.concatenate([train_eps, eval_eps]), box, margin)
     aux, aux_mask = aux_of(ds)
     log(f"samples: {len(s.feats)} frames, {images.shape[1:]} images ({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s")
-    train_rows = np.flatnonzero(np.isin(s.episode, train_eps))
-    eval_rows = np.flatnonzero(np.isin(s.episode, eval_eps))
+    train_rows = s.rows(train_eps)
+    eval_rows = s.rows(eval_eps)
     f_mean, f_std = s.feats[train_rows].mean(0), np.maximum(s.feats[train_rows].std(0), 1e-3)
     a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
     seen = train_rows[aux_mask[train_rows] > 0]

@@ -16,6 +16,7 @@ checkpoint_every: 2000
 threads: 1            # torch CPU threads (2 threads were 3.5x slower per step on a loaded 2-core machine)
 conditioning: subgoal  # subgoal | task (the w/o Subtask ablation: the actor is told only the instruction)
 successes_only: true  # failed episodes stay in the dataset, flagged; train on successes
+relabelled: true      # DAgger episodes (esk collect collect.teacher=expert): train on the teacher's frames, whatever the outcome
 tasks: null           # a list of task names to keep, or null for all
 episodes_per_task: null  # cap (data scaling: 50 / 200 / 500)
 resume: true          # a rerun in the same dir continues from its checkpoint

@@ -116,6 +116,7 @@ class AppConfig(Strict):
     report: ReportSpec = ReportSpec()
     fork: str | None = Field(None, description="TRACE@STEP: start every episode from the state that trace saved at env step STEP")
     serve: dict[str, Any] = Field({}, description="settings of `esk serve` (validated by the package that serves)")
+    collect: dict[str, Any] = Field({}, description="settings of `esk collect` (validated by the package that collects)")
 
 
 @dataclass(frozen=True)
