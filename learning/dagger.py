@@ -58,7 +58,7 @@ class TeacherMix:
         """Both chunks for ``request``; the teacher's with probability ``share``."""
         draw = float(np.random.default_rng([self._seed, self._n]).random())
         self._n += 1
-        learner_request = request if not getattr(request, "world", None) else dataclasses.replace(request, world=None)
+        learner_request = request if getattr(request, "world", None) is None else dataclasses.replace(request, world=None)
         own = self.inner.act(learner_request)
         taught = self.teacher.act(request)
         self.labelled = draw < self.share
