@@ -178,3 +178,43 @@ def test_a_whole_task_actor_never_reads_the_subgoal(dataset: Path, tmp_path: Pat
     a = actor.act(ActRequest(subgoal=None, subgoal_index=-1, **base))
     b = actor.act(ActRequest(subgoal=plan.subgoals[2], subgoal_index=2, chunks_on_subgoal=3, **base))
     np.testing.assert_array_equal(a, b)
+
+
+def test_lookahead_shows_the_plans_next_destination_in_training_and_deployment(
+    dataset: Path, tmp_path: Path, tiny: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``learner.lookahead``: a subgoal without a destination takes the plan's next one for its object; the checkpoint
+    says so, and the deployed actor asks for the same roles as training did."""
+    from engine.types import ActRequest, Plan
+    from learning import features as F
+    from learning.actor import LearnedActor
+    from learning.lerobot import open_dataset
+    from learning.train import train
+
+    plan = ["approach brick", "descend brick", "grasp brick", "carry brick to pedestal", "lower brick onto pedestal", "release brick"]
+    assert F.roles("approach brick", plan, 0) == ("brick", None)
+    assert F.roles("approach brick", plan, 0, lookahead=True) == ("brick", "pedestal")
+    assert F.roles("release brick", plan, 5, lookahead=True) == ("brick", None)  # nothing after it
+    assert F.roles("carry brick to pedestal", plan, 3, lookahead=True) == ("brick", "pedestal")
+
+    train({**tiny, "steps": 3, "lookahead": True}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    actor = LearnedActor.load(tmp_path / "t" / "checkpoint")
+    assert actor.config["lookahead"] is True
+    seen: list[tuple[str | None, str | None]] = []
+    original = F.roles
+
+    def spy(*args: Any) -> Any:
+        seen.append(original(*args))
+        return seen[-1]
+
+    monkeypatch.setattr(F, "roles", spy)
+    row = open_dataset(dataset).frames.slice(0, 1).to_pylist()[0]
+    obs = {
+        k[len("observation.features.") :]: np.asarray(v) for k, v in row.items() if k.startswith("observation.features.") and v is not None
+    }
+    p = Plan.from_texts(plan)
+    request = ActRequest(
+        instruction="place the brick", subgoal=p.subgoals[0], observation=obs, horizon=16, plan=p.subgoals, task="place_brick"
+    )
+    actor.features(request)  # a lift_brick frame has no pedestal: its slot stays empty, but the actor asked for it
+    assert seen == [("brick", "pedestal")]
