@@ -74,9 +74,7 @@ class LearnedActor:
             text, (obj, target), index, chunks = request.instruction, F.task_roles(plan), -1, 0
         else:
             text = request.subgoal.text if request.subgoal is not None else request.instruction
-            obj, target = F.roles(
-                text if request.subgoal is not None else None, plan, request.subgoal_index, bool(self.config.get("lookahead"))
-            )
+            obj, target = F.roles(text if request.subgoal is not None else None, plan, request.subgoal_index)
             index, chunks = request.subgoal_index, request.chunks_on_subgoal
         obs = {
             k: np.asarray(v)[None]

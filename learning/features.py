@@ -32,13 +32,8 @@ def words(text: str) -> list[str]:
     return [w for w in re.split(r"[\s_/]+", str(text).lower()) if w]
 
 
-def roles(subgoal: str | None, plan: Sequence[str], index: int, lookahead: bool = False) -> tuple[str | None, str | None]:
-    """(object, target) a subgoal acts on; an argument-less subgoal takes the object the plan last named before it.
-
-    ``lookahead``: a subgoal without a destination (``approach brick``) takes the next one the plan names for its
-    object (``carry brick to pedestal``), so an actor sees where the object goes, and what stands there, before
-    it carries it (the expert plans its approach around that pedestal).
-    """
+def roles(subgoal: str | None, plan: Sequence[str], index: int) -> tuple[str | None, str | None]:
+    """(object, target) a subgoal acts on; an argument-less subgoal takes the object the plan last named before it."""
     if not subgoal:
         return None, None
     sub = Subgoal.parse(subgoal)
@@ -49,9 +44,6 @@ def roles(subgoal: str | None, plan: Sequence[str], index: int, lookahead: bool 
             if prev.object is not None:
                 obj = prev.object
                 break
-    if lookahead and target is None and obj is not None:
-        later = (Subgoal.parse(t) for t in plan[max(index, 0) + 1 :])
-        target = next((s.target for s in later if s.object == obj and s.target is not None), None)
     return obj, target
 
 

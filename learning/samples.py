@@ -75,7 +75,6 @@ def build_samples(
     vocab: F.Vocab,
     conditioning: str = "subgoal",
     object_readings: dict[str, np.ndarray] | None = None,
-    lookahead: bool = False,
 ) -> Samples:
     """Features for every frame, computed in groups of frames that share (task, plan, subgoal).
 
@@ -85,7 +84,6 @@ def build_samples(
 
     ``object_readings`` (``position`` (N, 3), ``orientation`` (N, 4), one row per frame) fill the subgoal object's
     slot where the observations have none: the vision policy's estimates from pixels (:mod:`learning.vision_policy`).
-    ``lookahead``: see :func:`learning.features.roles`.
     """
     req = request_rows(ds)
     if conditioning == "task":
@@ -102,7 +100,7 @@ def build_samples(
     for (task, plan, subgoal, index), rows in groups.items():
         r = np.asarray(rows)
         obs = {k: v[r] for k, v in cols.items() if not np.isnan(v[r[0]]).any()}
-        obj, target = F.task_roles(json.loads(plan)) if conditioning == "task" else F.roles(subgoal, json.loads(plan), index, lookahead)
+        obj, target = F.task_roles(json.loads(plan)) if conditioning == "task" else F.roles(subgoal, json.loads(plan), index)
         if object_readings is not None and obj is not None:
             obs.update({f"{obj}/{k}": v[r] for k, v in object_readings.items()})
         feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r])

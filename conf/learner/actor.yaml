@@ -15,7 +15,6 @@ eval_every: 1000
 checkpoint_every: 2000
 threads: 1            # torch CPU threads (2 threads were 3.5x slower per step on a loaded 2-core machine)
 conditioning: subgoal  # subgoal | task (the w/o Subtask ablation: the actor is told only the instruction)
-lookahead: false      # true: a subgoal without a destination (approach brick) sees the one the plan names next for its object
 successes_only: true  # failed episodes stay in the dataset, flagged; train on successes
 relabelled: true      # DAgger episodes (esk collect collect.teacher=expert): train on the teacher's frames, whatever the outcome
 tasks: null           # a list of task names to keep, or null for all
