@@ -8,8 +8,9 @@ request's observation, the others the sensors read just before their step (plus 
 sensors lack: what the loop remembered). Nothing is re-derived from privileged state.
 
 When the env's observations carry no object poses (``env.vision=true``, ``prop_features`` off), each frame also
-records the objects' true poses (``frame/privileged/<object>/position``, ``.../yaw``) from ``env.world()``:
-*training targets only* (a vision actor's auxiliary pose loss), never part of a request or a model input.
+records the objects' true poses (``frame/privileged/<object>/position``, ``.../yaw``) and the regions' centres
+(``frame/privileged/<region>/position``, yaw 0: a reach target, a zone) from ``env.world()``: *training targets
+only* (a vision actor's auxiliary pose loss), never part of a request or a model input.
 """
 
 from __future__ import annotations
@@ -173,11 +174,16 @@ class RecordingEnv:
 
 
 def privileged_targets(world: Any) -> dict[str, np.ndarray]:
-    """Each object's true position and yaw now (training targets of a vision actor's auxiliary loss; never an input)."""
+    """Each object's true position and yaw now, and each region's centre with yaw 0 (training targets of a vision
+    actor's auxiliary loss; never an input)."""
     out: dict[str, np.ndarray] = {}
     for name, body in sorted(world.objects.items()):
         out[f"{name}/position"] = np.asarray(body.pos, dtype=np.float32).reshape(3)
         out[f"{name}/yaw"] = np.asarray([body.yaw], dtype=np.float32)
+    for name, region in sorted(getattr(world, "regions", {}).items()):
+        if name not in world.objects:
+            out[f"{name}/position"] = np.asarray(region.center, dtype=np.float32).reshape(3)
+            out[f"{name}/yaw"] = np.zeros(1, dtype=np.float32)
     return out
 
 

@@ -22,7 +22,6 @@ import orjson
 from engine.errors import EskError
 from engine.record.values import SUMMARY_STR, decode, encode
 from engine.runtime.events import (
-    EVENT_TYPES,
     SCHEMA_VERSION,
     ArtifactWritten,
     DecisionBlocked,
@@ -40,10 +39,7 @@ log.addHandler(logging.NullHandler())
 #: What a redacted secret reads as in traces and summaries.
 REDACTED = "<redacted>"
 
-_PLAIN = orjson.OPT_NON_STR_KEYS | orjson.OPT_APPEND_NEWLINE
-_OPTIONS = _PLAIN | orjson.OPT_PASSTHROUGH_DATACLASS
-#: ``{"type":"…",`` per event class: orjson writes a dataclass's fields, not its ClassVar ``type``.
-_PREFIX = {cls: b'{"type":' + orjson.dumps(cls.type) + b"," for cls in EVENT_TYPES.values()}
+_OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_APPEND_NEWLINE | orjson.OPT_PASSTHROUGH_DATACLASS
 #: Events that start a decision: the events before them are a finished decision and go to disk.
 _BOUNDARY = frozenset((DecisionMade, DecisionBlocked, EpisodeStart, EpisodeEnd))
 
@@ -78,15 +74,11 @@ class TraceWriter:
         cls = type(event)
         if cls in _BOUNDARY and self._lines:
             self.flush()
-        try:
-            prefix = _PREFIX.get(cls)
-            if prefix is None or cls is ArtifactWritten:  # values: dataclasses tagged with their type, arrays to the sidecar
-                data = event.to_dict()
-                if cls is ArtifactWritten and not self.values:
-                    data["value"] = None
-                line = orjson.dumps(data, default=self._default, option=_OPTIONS)
-            else:  # every other event is plain data: orjson writes the (slots) dataclass itself
-                line = prefix + orjson.dumps(event, default=self._default, option=_PLAIN)[1:]
+        data = event.to_dict()  # a dict, not the dataclass: orjson writes a dict about twice as fast
+        if cls is ArtifactWritten and not self.values:
+            data["value"] = None
+        try:  # values: dataclasses tagged with their type, arrays to the sidecar (``_default``)
+            line = orjson.dumps(data, default=self._default, option=_OPTIONS)
         except TypeError:  # a key orjson cannot write (a tuple), a lone surrogate: the slow, general path
             line = self._slow_line(event)
         if self._redact:

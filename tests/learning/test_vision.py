@@ -101,6 +101,31 @@ def test_auxiliary_targets_are_the_subgoal_objects_true_pose(vision_dataset: Pat
     np.testing.assert_allclose(aux[:, 3] ** 2 + aux[:, 4] ** 2, 1.0, atol=1e-5)
 
 
+def test_a_regions_centre_is_a_training_target_and_never_an_input(tmp_path: Path) -> None:
+    """reach_site's target is a region (no sensor, no body): its centre is recorded per frame as the perception's
+    target for `reach target`, and no request or dataset observation carries it."""
+    from engine import compose, validate_config
+    from learning.build import build
+    from learning.collect import collect
+    from learning.lerobot import open_dataset
+    from learning.record import load_recording
+    from learning.vision_train import aux_of
+
+    resolved = compose(["task=reach_site", "run.episodes=1", "seed=3", *VISION_ENV])
+    collect(validate_config(resolved), resolved, tmp_path / "run", log=lambda m: None)
+    _, arrays = load_recording(tmp_path / "run" / "recordings" / "episode_0000.npz")
+    assert not [k for k in arrays if k.startswith(("request/obs/target", "frame/obs/target"))]
+    centre = arrays["frame/privileged/target/position"]
+    assert np.ptp(centre, axis=0).max() == 0 and np.abs(centre[0]).max() > 0  # the region's fixed centre, every frame
+    np.testing.assert_array_equal(arrays["frame/privileged/target/yaw"], 0.0)
+    build([str(tmp_path / "run")], tmp_path / "ds", progress=False, log=lambda m: None)
+    ds = open_dataset(tmp_path / "ds")
+    assert not [k for k in ds.info["features"] if k.startswith("observation.features.target")]
+    aux, mask = aux_of(ds)
+    assert mask.all() and set(ds.tasks) == {"reach target"}
+    np.testing.assert_allclose(aux[:, :3], centre, atol=1e-6)
+
+
 def test_vision_actor_trains_loads_and_runs_an_episode_without_poses(
     vision_trained: Path, tmp_path: Path, collect_run: Any, monkeypatch: pytest.MonkeyPatch, run_esk: Any
 ) -> None:
