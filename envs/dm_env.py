@@ -26,7 +26,7 @@ from engine.types import ActionSpec, Observation
 from envs import physical, predicates
 from envs.builtin import build_builtin
 from envs.perturb import perturb
-from envs.render import apply_render_quality, observation_settings
+from envs.render import add_cameras, apply_render_quality, observation_settings
 from envs.scene import build_scene
 from envs.snapshot import Snapshotter
 from envs.state import EnvState, get_state, set_state
@@ -87,6 +87,7 @@ class ManipulationEnv:
             tree = predicates.parse(spec.success, "task.success", task_entities(spec))
             self._binding = build_scene(spec, settings, tree)
         self._visited = [leaf.args for leaf in _leaves(spec) if leaf.op == "visited"]
+        add_cameras(self._binding.task.root_entity.mjcf_model, self.cameras)
         apply_render_quality(self._binding.task.root_entity.mjcf_model, render_quality, self.image_size)
         self._env = composer.Environment(
             self._binding.task,

@@ -25,7 +25,9 @@ class DmControlParams(BaseModel):
     vision: bool = Field(False, description="add camera images to observations")
     image_size: PositiveInt = 84
     render_quality: Literal["fast", "default"] = Field("fast", description="fast: no shadows, reflections or multisampling")
-    cameras: list[str] = ["front_close"]
+    cameras: list[Literal["front_close", "front_far", "top_down", "left_close", "right_close"]] = Field(
+        ["front_close"], description="arena cameras rendered with vision (dm_control manipulation's own)"
+    )
     prop_features: bool | None = Field(None, description="include object and region poses in the observations (null: unless vision)")
 
 

@@ -1,8 +1,16 @@
-"""Observation settings and render quality for the manipulation world (edits MJCF before compiling)."""
+"""Observation settings, cameras and render quality for the manipulation world (edits MJCF before compiling)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
+from dm_control.manipulation.shared import cameras as dm_cameras
 from dm_control.manipulation.shared import observations
+
+#: The arena cameras ``env.cameras`` may name: dm_control manipulation's own (every task has ``front_close``).
+CAMERAS = {
+    c.name: c for c in (dm_cameras.FRONT_CLOSE, dm_cameras.FRONT_FAR, dm_cameras.TOP_DOWN, dm_cameras.LEFT_CLOSE, dm_cameras.RIGHT_CLOSE)
+}
 
 #: What "fast" rendering changes: one 84x84 frame drops from ~130 ms to ~10 ms on CPU (notes/dm_control.md).
 QUALITIES = ("fast", "default")
@@ -14,6 +22,14 @@ def observation_settings(prop_features: bool = True) -> observations.Observation
     if not prop_features:
         features = features._replace(prop_pose=observations.VISION.prop_pose)
     return features
+
+
+def add_cameras(mjcf_root, names: Iterable[str]) -> None:
+    """Add each named camera (one of :data:`CAMERAS`) the model lacks to its worldbody, as dm_control places it."""
+    have = {c.name for c in mjcf_root.worldbody.get_children("camera")}
+    for name in names:
+        if name not in have:
+            mjcf_root.worldbody.add("camera", **CAMERAS[name]._asdict())
 
 
 def apply_render_quality(mjcf_root, quality: str, image_size: int) -> None:

@@ -51,6 +51,9 @@ OVERRIDES = {
         "+loop.skills.recover.fun=recover",
     ): "loop.skills.recover.fn: required key is missing; 'fun' looks like a typo of it; rename 'fun' to 'fn'",
     ("graph.overlay=/no/such/run",): "graph.overlay: no such run or sweep dir '/no/such/run'; give a dir that `esk run` wrote",
+    ("env.cameras=[front_close,side]",): (
+        "env.cameras[1]: Input should be 'front_close', 'front_far', 'top_down', 'left_close' or 'right_close' (got 'side')"
+    ),
 }
 
 

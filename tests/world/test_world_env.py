@@ -73,6 +73,24 @@ def test_vision_adds_camera_images():
     env.close()
 
 
+def test_a_second_camera_is_added_to_the_arena_and_rendered():
+    """``env.cameras`` may name any of dm_control manipulation's arena cameras; a task that lacks one gets it."""
+    from typing import get_args
+
+    from envs import make_env
+    from envs.registration import DmControlParams
+    from envs.render import CAMERAS
+
+    assert set(get_args(DmControlParams.model_fields["cameras"].annotation.__args__[0])) == set(CAMERAS)  # one list
+    env = make_env("reach_site", vision=True, image_size=64, cameras=("front_close", "left_close"))
+    env.reset(0)
+    data = env.observe().data
+    front, left = data["front_close"], data["left_close"]
+    assert front.shape == left.shape == (64, 64, 3) and left.std() > 5
+    assert np.abs(front.astype(int) - left.astype(int)).mean() > 10  # another view, not a copy
+    env.close()
+
+
 @pytest.mark.parametrize("mode", ["velocity", "nan"])
 def test_physics_blowup_is_an_infra_failure(world_env, mode):
     env = world_env("lift_brick")
