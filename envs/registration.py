@@ -18,6 +18,10 @@ def _task_reference() -> str:
     return task_reference()
 
 
+#: The arena cameras ``env.cameras`` may name: dm_control manipulation's own (``envs.render`` adds a missing one).
+CAMERA_NAMES = ("front_close", "front_far", "top_down", "left_close", "right_close")
+
+
 class DmControlParams(BaseModel):
     """How the dm_control world is built."""
 
@@ -25,7 +29,7 @@ class DmControlParams(BaseModel):
     vision: bool = Field(False, description="add camera images to observations")
     image_size: PositiveInt = 84
     render_quality: Literal["fast", "default"] = Field("fast", description="fast: no shadows, reflections or multisampling")
-    cameras: list[Literal["front_close", "front_far", "top_down", "left_close", "right_close"]] = Field(
+    cameras: list[Literal[CAMERA_NAMES]] = Field(  # type: ignore[valid-type]
         ["front_close"], description="arena cameras rendered with vision (dm_control manipulation's own)"
     )
     prop_features: bool | None = Field(None, description="include object and region poses in the observations (null: unless vision)")

@@ -7,10 +7,10 @@ from collections.abc import Iterable
 from dm_control.manipulation.shared import cameras as dm_cameras
 from dm_control.manipulation.shared import observations
 
-#: The arena cameras ``env.cameras`` may name: dm_control manipulation's own (every task has ``front_close``).
-CAMERAS = {
-    c.name: c for c in (dm_cameras.FRONT_CLOSE, dm_cameras.FRONT_FAR, dm_cameras.TOP_DOWN, dm_cameras.LEFT_CLOSE, dm_cameras.RIGHT_CLOSE)
-}
+from envs.registration import CAMERA_NAMES
+
+#: dm_control manipulation's placement of each camera ``env.cameras`` may name (every task has ``front_close``).
+CAMERAS = {name: getattr(dm_cameras, name.upper()) for name in CAMERA_NAMES}
 
 #: What "fast" rendering changes: one 84x84 frame drops from ~130 ms to ~10 ms on CPU (notes/dm_control.md).
 QUALITIES = ("fast", "default")

@@ -180,7 +180,7 @@ def privileged_targets(world: Any) -> dict[str, np.ndarray]:
     for name, body in sorted(world.objects.items()):
         out[f"{name}/position"] = np.asarray(body.pos, dtype=np.float32).reshape(3)
         out[f"{name}/yaw"] = np.asarray([body.yaw], dtype=np.float32)
-    for name, region in sorted(getattr(world, "regions", {}).items()):
+    for name, region in sorted(world.regions.items()):
         if name not in world.objects:
             out[f"{name}/position"] = np.asarray(region.center, dtype=np.float32).reshape(3)
             out[f"{name}/yaw"] = np.zeros(1, dtype=np.float32)
