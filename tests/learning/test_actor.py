@@ -178,3 +178,68 @@ def test_a_whole_task_actor_never_reads_the_subgoal(dataset: Path, tmp_path: Pat
     a = actor.act(ActRequest(subgoal=None, subgoal_index=-1, **base))
     b = actor.act(ActRequest(subgoal=plan.subgoals[2], subgoal_index=2, chunks_on_subgoal=3, **base))
     np.testing.assert_array_equal(a, b)
+
+
+def test_the_context_slot_is_the_plan_body_nearest_the_object_row_by_row() -> None:
+    """``learner.context``: one more slot, last, for the plan's other body nearest the subgoal's object."""
+    from learning import features as F
+
+    plan = ["approach brick", "carry brick to pedestal", "put brick on box", "retreat"]
+    assert F.context_entities(plan, "brick", None) == ["pedestal", "box"]
+    obs = {
+        "brick/position": np.array([[0.0, 0.0, 0.02], [0.0, 0.0, 0.02]]),
+        "pedestal/position": np.array([[0.10, 0.0, 0.05], [0.30, 0.0, 0.05]]),
+        "box/position": np.array([[0.20, 0.0, 0.02], [0.0, 0.05, 0.02]]),
+        "jaco_arm/jaco_hand/pinch_site_pos": np.zeros((2, 3)),
+    }
+    idx, chunks = np.zeros(2), np.zeros(2)
+    plain = F.encode(obs, [], "brick", None, idx, chunks)
+    with_context = F.encode(obs, [], "brick", None, idx, chunks, F.context_entities(plan, "brick", None))
+    assert plain.shape[1] == F.feature_dim(0) and with_context.shape[1] == F.feature_dim(0, context=True) == F.feature_dim(0) + F.SLOT
+    np.testing.assert_array_equal(with_context[:, : plain.shape[1]], plain)  # the layout without it is unchanged
+    slot = with_context[:, plain.shape[1] :]
+    np.testing.assert_allclose(slot[0, 3:6], [0.10, 0.0, 0.05], rtol=1e-6)  # row 0: the pedestal is nearer
+    np.testing.assert_allclose(slot[1, 3:6], [0.0, 0.05, 0.02], rtol=1e-6)  # row 1: the box is
+    assert (slot[:, 14] == 1).all()
+    empty = F.encode(obs, [], "brick", None, idx, chunks, [])  # no other body: a zero slot
+    assert not empty[:, plain.shape[1] :].any()
+
+
+def test_an_actor_trained_with_the_context_slot_builds_it_from_the_request_as_training_did(
+    dataset: Path, tmp_path: Path, tiny: dict[str, Any]
+) -> None:
+    """The slot is in the checkpoint's config; the deployed actor's features of a request equal the sample's."""
+    from engine.types import ActRequest, Plan
+    from learning import features as F
+    from learning.actor import LearnedActor
+    from learning.lerobot import open_dataset
+    from learning.samples import build_samples
+    from learning.train import train
+
+    train({**tiny, "steps": 5, "context": True}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    actor = LearnedActor.load(tmp_path / "t" / "checkpoint")
+    ds = open_dataset(dataset)
+    samples = build_samples(ds, actor.state_keys, actor.vocab, context=True)
+    plain = build_samples(ds, actor.state_keys, actor.vocab)
+    assert actor.config["context"] is True
+    assert actor.config["feat_dim"] == samples.feats.shape[1] == plain.feats.shape[1] + F.SLOT
+    row = ds.frames.slice(40, 1).to_pylist()[0]
+    obs = {
+        k[len("observation.features.") :]: np.asarray(v) for k, v in row.items() if k.startswith("observation.features.") and v is not None
+    }
+    plan = Plan.from_texts(json.loads(row["request.plan"]))
+    index = int(row["request.subgoal_index"])
+    request = ActRequest(
+        instruction="lift the brick",
+        observation=obs,
+        horizon=16,
+        plan=plan.subgoals,
+        task=row["request.task"],
+        subgoal=plan.subgoals[index],
+        subgoal_index=index,
+        chunks_on_subgoal=int(row["request.chunks_on_subgoal"]),
+    )
+    x, _, _ = actor.features(request)
+    expected = (samples.feats[40] - actor.norm["f_mean"]) / actor.norm["f_std"]
+    np.testing.assert_allclose(x[0], expected, rtol=1e-5, atol=1e-5)
+    assert actor.act(request).shape == (16, 9)
