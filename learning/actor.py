@@ -81,9 +81,8 @@ class LearnedActor:
             for k, v in request.observation.items()
             if not (np.asarray(v).dtype == np.uint8 and np.asarray(v).ndim == 3)
         }
-        others = F.context_entities(plan, obj, target) if self.config.get("context", False) else None
         try:
-            x = F.encode(obs, self.state_keys, obj, target, np.array([index]), np.array([chunks]), others)
+            x = F.encode(obs, self.state_keys, obj, target, np.array([index]), np.array([chunks]))
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"learned actor: {e}") from None
         x = (x - self.norm["f_mean"]) / self.norm["f_std"]

@@ -8,10 +8,7 @@ the plan names), active subgoal text, its index, chunks spent, task name, plan. 
   ``retreat``, acts on the object the plan last named): position relative to the pinch site and absolute,
   xy distance, yaw relative to the hand (periodic terms), linear velocity, a present flag, a region flag and
   the region's half extents;
-- target minus object; the subgoal's index and chunks spent (scaled);
-- with ``context`` (a checkpoint trained with ``learner.context=true``), one more slot: of the other bodies the
-  plan names, the one nearest the object, row by row — what a grasp must clear (place_brick's pedestal while
-  the subgoal names only the brick). It comes last, so the layout without it is unchanged.
+- target minus object; the subgoal's index and chunks spent (scaled).
 
 No privileged state: only what is in the request. A vision request (no pose keys) leaves the entity slots empty.
 """
@@ -48,21 +45,6 @@ def roles(subgoal: str | None, plan: Sequence[str], index: int) -> tuple[str | N
                 obj = prev.object
                 break
     return obj, target
-
-
-def plan_entities(plan: Sequence[str]) -> list[str]:
-    """The entities a plan's subgoals name, in order of first mention."""
-    out: list[str] = []
-    for text in plan:
-        for name in Subgoal.parse(text).args:
-            if name not in out:
-                out.append(name)
-    return out
-
-
-def context_entities(plan: Sequence[str], obj: str | None, target: str | None) -> list[str]:
-    """Candidates of the context slot: the plan's entities other than the subgoal's object and target."""
-    return [e for e in plan_entities(plan) if e not in (obj, target)]
 
 
 def task_roles(plan: Sequence[str]) -> tuple[str | None, str | None]:
@@ -122,11 +104,8 @@ def encode(
     target: str | None,
     subgoal_index: np.ndarray,
     chunks_on_subgoal: np.ndarray,
-    context: Sequence[str] | None = None,
 ) -> np.ndarray:
-    """Feature rows (N, F) for N observations that share one subgoal (arrays with a leading batch axis).
-
-    ``context``: the candidates of the context slot (:func:`context_entities`); None leaves the slot out."""
+    """Feature rows (N, F) for N observations that share one subgoal (arrays with a leading batch axis)."""
     n = len(np.asarray(subgoal_index).reshape(-1))
     missing = [k for k in state_keys if k not in obs]
     if missing:
@@ -151,27 +130,12 @@ def encode(
         ],
         axis=1,
     )
-    parts = [state, o, t, extra]
-    if context is not None:
-        parts.append(_nearest_slot(obs, context, np.where(o[:, 14:15] > 0, opos, pinch), pinch, hand_yaw))
-    return np.concatenate(parts, axis=1).astype(np.float32)
+    return np.concatenate([state, o, t, extra], axis=1).astype(np.float32)
 
 
-def _nearest_slot(
-    obs: Mapping[str, np.ndarray], names: Sequence[str], near: np.ndarray, pinch: np.ndarray, hand_yaw: np.ndarray
-) -> np.ndarray:
-    """The slot of the body among ``names`` nearest (in xy) to ``near``, row by row; zeros when none is seen."""
-    bodies = [n for n in names if f"{n}/position" in obs]
-    if not bodies:
-        return np.zeros((len(pinch), SLOT))
-    slots, positions = zip(*(_slot(obs, n, pinch, hand_yaw) for n in bodies), strict=True)
-    dist = np.stack([np.linalg.norm(p[:, :2] - near[:, :2], axis=1) for p in positions])  # (K, N)
-    return np.stack(slots)[dist.argmin(0), np.arange(len(pinch))]
-
-
-def feature_dim(state_dim: int, context: bool = False) -> int:
-    """Length of a feature row (with the context slot, when ``context``)."""
-    return state_dim + (3 if context else 2) * SLOT + EXTRA
+def feature_dim(state_dim: int) -> int:
+    """Length of a feature row."""
+    return state_dim + 2 * SLOT + EXTRA
 
 
 class Vocab:

@@ -75,7 +75,6 @@ def build_samples(
     vocab: F.Vocab,
     conditioning: str = "subgoal",
     object_readings: dict[str, np.ndarray] | None = None,
-    context: bool = False,
 ) -> Samples:
     """Features for every frame, computed in groups of frames that share (task, plan, subgoal).
 
@@ -85,7 +84,6 @@ def build_samples(
 
     ``object_readings`` (``position`` (N, 3), ``orientation`` (N, 4), one row per frame) fill the subgoal object's
     slot where the observations have none: the vision policy's estimates from pixels (:mod:`learning.vision_policy`).
-    ``context``: add the context slot (:func:`learning.features.context_entities`).
     """
     req = request_rows(ds)
     if conditioning == "task":
@@ -95,21 +93,17 @@ def build_samples(
     n = ds.frames.num_rows
     keys = [k[len(FEATURE_PREFIX) :] for k in ds.info["features"] if k.startswith(FEATURE_PREFIX)]
     cols = {k: ds.column(FEATURE_PREFIX + k) for k in keys}
-    feats = np.zeros(
-        (n, F.feature_dim(sum(ds.info["features"][FEATURE_PREFIX + k]["shape"][0] for k in state_keys), context)), dtype=np.float32
-    )
+    feats = np.zeros((n, F.feature_dim(sum(ds.info["features"][FEATURE_PREFIX + k]["shape"][0] for k in state_keys))), dtype=np.float32)
     groups: dict[tuple[str, str, str, int], list[int]] = {}
     for i, key in enumerate(zip(req["task"], req["plan"], req["subgoal"], req["subgoal_index"].tolist())):
         groups.setdefault(key, []).append(i)
     for (task, plan, subgoal, index), rows in groups.items():
         r = np.asarray(rows)
         obs = {k: v[r] for k, v in cols.items() if not np.isnan(v[r[0]]).any()}
-        steps = json.loads(plan)
-        obj, target = F.task_roles(steps) if conditioning == "task" else F.roles(subgoal, steps, index)
+        obj, target = F.task_roles(json.loads(plan)) if conditioning == "task" else F.roles(subgoal, json.loads(plan), index)
         if object_readings is not None and obj is not None:
             obs.update({f"{obj}/{k}": v[r] for k, v in object_readings.items()})
-        others = F.context_entities(steps, obj, target) if context else None
-        feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r], others)
+        feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r])
     subgoal_ids = np.stack([vocab.ids(s, 8) for s in req["subgoal"]]) if n else np.zeros((0, 8), np.int64)
     task_ids = np.stack([vocab.ids(t, 8) for t in req["task"]]) if n else np.zeros((0, 8), np.int64)
     episode = ds.frames.column("episode_index").to_numpy()

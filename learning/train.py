@@ -132,8 +132,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     if conditioning not in ("subgoal", "task"):
         raise ConfigError("learner.conditioning", f"must be subgoal or task, got {conditioning!r}")
     vocab = vocabulary(ds)
-    context = bool(learner.get("context", False))
-    s = build_samples(ds, state_keys, vocab, conditioning, context=context)
+    s = build_samples(ds, state_keys, vocab, conditioning)
     log(f"samples: {len(s.feats)} frames, {s.feats.shape[1]} features, {len(vocab.tokens)} words ({time.perf_counter() - t0:.1f}s)")
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     train_rows = s.rows(train_eps)
@@ -158,7 +157,6 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     config = {
         **base_config("features", learner, ds, data, seed, vocab, train_eps, eval_eps),
         "conditioning": conditioning,
-        "context": context,
         "action_dim": D,
         "hidden": int(learner["hidden"]),
         "layers": int(learner["layers"]),
