@@ -18,6 +18,13 @@ SUMMARY_STR = 160
 
 def summarize(value: Any, depth: int = 0) -> Any:
     """A small JSON-able description of ``value``: never a large array, never an unbounded list."""
+    cls = type(value)
+    if cls is int or cls is bool or value is None:  # the common plain values first: a store write summarizes every value
+        return value
+    if cls is str:
+        return value if len(value) <= SUMMARY_STR else value[: SUMMARY_STR - 1] + "…"
+    if cls is dict:
+        return {str(k): summarize(v, depth + 1) for k, v in list(value.items())[:16]} if depth < 2 else "dict"
     method = getattr(value, "summary", None)
     if callable(method) and not isinstance(value, type):
         return method()

@@ -14,15 +14,14 @@ a new one, and a new one makes all its dependents stale by version.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from engine.errors import EskError
 
 
-@dataclass(frozen=True, slots=True)
-class Artifact:
-    """One version of an artifact kind and where it came from."""
+class Artifact(NamedTuple):
+    """One version of an artifact kind and where it came from (immutable; a tuple, made on every store write:
+    ~6x cheaper to build than a frozen dataclass)."""
 
     kind: str
     version: int

@@ -151,11 +151,23 @@ def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: Episode
     stale = _stale_context(chunk, state, chunk_kind, env_steps)
     if stale:
         return Blocked(BlockCode.chunk_stale, stale)
+    low, high = _bounds(spec)
+    if ((a >= low) & (a <= high)).all():  # one test on the common path: NaN fails every comparison
+        return None
     if not np.isfinite(a).all():
         return Blocked(BlockCode.chunk_nonfinite, f"{int((~np.isfinite(a)).sum())} non-finite values")
-    if (a < spec.minimum - BOUNDS_EPS).any() or (a > spec.maximum + BOUNDS_EPS).any():
-        return Blocked(BlockCode.chunk_bounds, "values outside the action bounds")
-    return None
+    return Blocked(BlockCode.chunk_bounds, "values outside the action bounds")
+
+
+def _bounds(spec: ActionSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The action bounds widened by ``BOUNDS_EPS``, computed once per spec."""
+    cached = _BOUNDS.get(id(spec))
+    if cached is None or cached[0] is not spec:
+        cached = _BOUNDS[id(spec)] = (spec, spec.minimum - BOUNDS_EPS, spec.maximum + BOUNDS_EPS)
+    return cached[1], cached[2]
+
+
+_BOUNDS: dict[int, tuple[ActionSpec, np.ndarray, np.ndarray]] = {}
 
 
 def _stale_context(chunk: ActionChunk, state: EpisodeState, chunk_kind: str, env_steps: int) -> str:
