@@ -347,3 +347,23 @@ def test_verdicts_are_counted_by_value_type_not_by_kind_name() -> None:
     stats.on_event(ArtifactWritten(1, kind="judgement", value=verdict, summary=summarize(verdict)))
     stats.on_event(ArtifactWritten(2, kind="verification", value={"route": "recover"}, summary={"route": "recover"}))
     assert stats.to_dict()["verdicts"] == {"advance": 1}
+
+
+def test_r_act_numbers_block_nonfinite_values_even_with_unbounded_actions() -> None:
+    """The one-comparison fast path of ``R_act`` must not pass ±inf when the bounds themselves are infinite."""
+    import numpy as np
+
+    from engine.runtime.guards import check_values
+    from engine.types import ActionSpec
+
+    bounded = ActionSpec((2,), np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    unbounded = ActionSpec((2,), np.full(2, -np.inf), np.full(2, np.inf))
+    ok = np.array([[0.5, -0.5]])
+    assert check_values(ok, bounded) is None and check_values(ok, unbounded) is None
+    for spec in (bounded, unbounded):
+        for bad in (np.inf, -np.inf, np.nan):
+            blocked = check_values(np.array([[0.0, bad]]), spec)
+            assert blocked is not None and blocked.code.value == "chunk_nonfinite", (spec, bad)
+    blocked = check_values(np.array([[1.5, 0.0]]), bounded)
+    assert blocked is not None and blocked.code.value == "chunk_bounds"
+    assert check_values(np.array([[1.0 + 5e-7, -1.0 - 5e-7]]), bounded) is None  # within BOUNDS_EPS
