@@ -178,3 +178,58 @@ def test_a_whole_task_actor_never_reads_the_subgoal(dataset: Path, tmp_path: Pat
     a = actor.act(ActRequest(subgoal=None, subgoal_index=-1, **base))
     b = actor.act(ActRequest(subgoal=plan.subgoals[2], subgoal_index=2, chunks_on_subgoal=3, **base))
     np.testing.assert_array_equal(a, b)
+
+
+def test_modes_loss_trains_the_nearest_mode_and_its_choice() -> None:
+    """Winner takes all: the loss is the nearest mode's error (plus a little of the others'), and the choice head
+    is taught to pick that mode."""
+    import torch
+
+    from learning.train import modes_loss
+
+    labels = np.zeros((1, 2, 3), dtype=np.float32)
+    mask = np.ones((1, 2), dtype=bool)
+    chunks = torch.stack([torch.full((2, 3), 1.0), torch.zeros(2, 3), torch.full((2, 3), 2.0)])[None]  # mode 1 is exact
+    logits = torch.tensor([[0.0, 5.0, 0.0]])
+    loss = modes_loss(chunks, logits, labels, mask, relax=0.0, choice=1.0)
+    expected_ce = -torch.log_softmax(logits, 1)[0, 1]
+    assert abs(float(loss) - float(expected_ce)) < 1e-6  # zero L1: the exact mode won
+    masked = np.array([[True, False]])
+    chunks2 = chunks.clone()
+    chunks2[0, 1, 1] = 9.0  # only the masked step is wrong: mode 1 still wins with zero error
+    assert abs(float(modes_loss(chunks2, logits, labels, masked, relax=0.0, choice=1.0)) - float(expected_ce)) < 1e-6
+
+
+def test_an_actor_with_several_modes_acts_with_the_best_scored_one(dataset: Path, tmp_path: Path, tiny: dict[str, Any]) -> None:
+    """``learner.modes``: the checkpoint records it, the loaded actor proposes that many chunks and acts with one."""
+    import torch
+
+    from engine.types import ActRequest, Plan
+    from learning.actor import LearnedActor
+    from learning.lerobot import open_dataset
+    from learning.train import train
+
+    train({**tiny, "steps": 5, "modes": 3}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    actor = LearnedActor.load(tmp_path / "t" / "checkpoint")
+    assert actor.config["modes"] == 3 and actor.net.modes == 3
+    row = open_dataset(dataset).frames.slice(0, 1).to_pylist()[0]
+    obs = {
+        k[len("observation.features.") :]: np.asarray(v) for k, v in row.items() if k.startswith("observation.features.") and v is not None
+    }
+    plan = Plan.from_texts(json.loads(row["request.plan"]))
+    request = ActRequest(
+        instruction="lift the brick",
+        observation=obs,
+        horizon=16,
+        plan=plan.subgoals,
+        task="lift_brick",
+        subgoal=plan.subgoals[0],
+        subgoal_index=0,
+    )
+    x, sub, task = actor.features(request)
+    with torch.no_grad():
+        chunks, logits = actor.net.hypotheses(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+        chosen = actor.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+    assert chunks.shape == (1, 3, 16, 9) and logits.shape == (1, 3)
+    torch.testing.assert_close(chosen[0], chunks[0, int(logits.argmax())])
+    assert actor.act(request).shape == (16, 9)
