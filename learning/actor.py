@@ -106,14 +106,7 @@ def actor_net(config: dict[str, Any]) -> Any:
     from learning.model import ActorNet
 
     keys = ("hidden", "layers", "text_dim")
-    return ActorNet(
-        config["feat_dim"],
-        len(config["vocab"]),
-        config["action_dim"],
-        config["chunk"],
-        modes=int(config.get("modes", 1)),
-        **{k: config[k] for k in keys},
-    )
+    return ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **{k: config[k] for k in keys})
 
 
 def load_weights(net: Any, tensors: dict[str, Any], path: Path) -> dict[str, np.ndarray]:

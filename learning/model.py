@@ -31,24 +31,13 @@ class TextBag(nn.Module):
 
 
 class ActorNet(nn.Module):
-    """(features, subgoal word ids, task word ids) → a chunk of ``chunk`` normalized actions.
-
-    With ``modes`` > 1 it proposes that many chunks and scores them, and acts with the best-scored one: a grasp
-    that may be upright, leaning or preceded by a drag is several answers, whose average is none of them."""
+    """(features, subgoal word ids, task word ids) → a chunk of ``chunk`` normalized actions."""
 
     def __init__(
-        self,
-        feat_dim: int,
-        vocab: int,
-        action_dim: int,
-        chunk: int,
-        hidden: int = 512,
-        layers: int = 3,
-        text_dim: int = 64,
-        modes: int = 1,
+        self, feat_dim: int, vocab: int, action_dim: int, chunk: int, hidden: int = 512, layers: int = 3, text_dim: int = 64
     ) -> None:
         super().__init__()
-        self.chunk, self.action_dim, self.modes = chunk, action_dim, modes
+        self.chunk, self.action_dim = chunk, action_dim
         self.subgoal = TextBag(vocab, text_dim)
         self.task = TextBag(vocab, text_dim // 2)
         dims = [feat_dim + text_dim + text_dim // 2, *[hidden] * layers]
@@ -56,20 +45,8 @@ class ActorNet(nn.Module):
         for a, b in itertools.pairwise(dims):
             blocks += [nn.Linear(a, b), nn.LayerNorm(b), nn.GELU()]
         self.body = nn.Sequential(*blocks)
-        self.head = nn.Linear(hidden, modes * chunk * action_dim)
-        self.choice = nn.Linear(hidden, modes) if modes > 1 else None
-
-    def hypotheses(
-        self, feats: torch.Tensor, subgoal_ids: torch.Tensor, task_ids: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Every mode's chunk (B, modes, chunk, action_dim) and the logits of choosing each (None with one mode)."""
-        x = torch.cat([feats, self.subgoal(subgoal_ids), self.task(task_ids)], dim=1)
-        h = self.body(x)
-        chunks = self.head(h).view(-1, self.modes, self.chunk, self.action_dim)
-        return chunks, None if self.choice is None else self.choice(h)
+        self.head = nn.Linear(hidden, chunk * action_dim)
 
     def forward(self, feats: torch.Tensor, subgoal_ids: torch.Tensor, task_ids: torch.Tensor) -> torch.Tensor:
-        chunks, logits = self.hypotheses(feats, subgoal_ids, task_ids)
-        if logits is None:
-            return chunks[:, 0]
-        return chunks[torch.arange(len(chunks)), logits.argmax(1)]  # the most likely mode's chunk
+        x = torch.cat([feats, self.subgoal(subgoal_ids), self.task(task_ids)], dim=1)
+        return self.head(self.body(x)).view(-1, self.chunk, self.action_dim)

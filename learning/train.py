@@ -144,9 +144,6 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     feats = ((s.feats - f_mean) / f_std).astype(np.float32)
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
-    modes = int(learner.get("modes", 1))
-    if modes < 1:
-        raise ConfigError("learner.modes", f"must be at least 1, got {modes}")
     torch.manual_seed(seed)
     net = ActorNet(
         feats.shape[1],
@@ -156,12 +153,10 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         hidden=int(learner["hidden"]),
         layers=int(learner["layers"]),
         text_dim=int(learner["text_dim"]),
-        modes=modes,
     )
     config = {
         **base_config("features", learner, ds, data, seed, vocab, train_eps, eval_eps),
         "conditioning": conditioning,
-        "modes": modes,
         "action_dim": D,
         "hidden": int(learner["hidden"]),
         "layers": int(learner["layers"]),
@@ -175,9 +170,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
         labels, mask = chunk_labels(actions, s.segment_end, rows, H)
         r = torch.from_numpy(rows)
-        if modes == 1 or not train:  # the eval loss is the chosen chunk's, whatever the number of modes
-            return masked_l1(net(feats_t[r], sub_t[r], task_t[r]), labels, mask)
-        return modes_loss(*net.hypotheses(feats_t[r], sub_t[r], task_t[r]), labels, mask)
+        return masked_l1(net(feats_t[r], sub_t[r], task_t[r]), labels, mask)
 
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset"))
@@ -189,19 +182,6 @@ def masked_l1(pred: Any, labels: np.ndarray, mask: np.ndarray) -> Any:
 
     m = torch.from_numpy(mask).unsqueeze(-1).float()
     return ((pred - torch.from_numpy(labels)).abs() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
-
-
-def modes_loss(chunks: Any, logits: Any, labels: np.ndarray, mask: np.ndarray, relax: float = 0.05, choice: float = 0.1) -> Any:
-    """Winner takes all over the modes: the L1 of the mode nearest the label (``relax`` of the mean over all modes
-    keeps every mode learning), plus the cross-entropy of choosing that mode."""
-    import torch
-    from torch.nn import functional
-
-    m = torch.from_numpy(mask).float()[:, None, :, None]  # (B, 1, H, 1)
-    err = ((chunks - torch.from_numpy(labels)[:, None]).abs() * m).sum((2, 3)) / (m.sum((2, 3)) * chunks.shape[-1]).clamp(min=1.0)
-    best = err.min(1)
-    l1 = ((1 - relax) * best.values + relax * err.mean(1)).mean()
-    return l1 + choice * functional.cross_entropy(logits, best.indices)
 
 
 KINDS = ("features", "vision", "vision_policy")
