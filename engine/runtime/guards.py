@@ -156,26 +156,11 @@ def r_act(chunk: ActionChunk, spec: ActionSpec, max_horizon: int, state: Episode
 
 def check_values(a: np.ndarray, spec: ActionSpec) -> Blocked | None:
     """``R_act``'s numbers: every value finite and within the bounds (± ``BOUNDS_EPS``)."""
-    low, high, finite = _bounds(spec)
-    if finite and ((a >= low) & (a <= high)).all():  # one test on the common path: NaN and ±inf fail finite bounds
-        return None
     if not np.isfinite(a).all():
         return Blocked(BlockCode.chunk_nonfinite, f"{int((~np.isfinite(a)).sum())} non-finite values")
-    if (a < low).any() or (a > high).any():
+    if (a < spec.minimum - BOUNDS_EPS).any() or (a > spec.maximum + BOUNDS_EPS).any():
         return Blocked(BlockCode.chunk_bounds, "values outside the action bounds")
     return None
-
-
-def _bounds(spec: ActionSpec) -> tuple[np.ndarray, np.ndarray, bool]:
-    """The action bounds widened by ``BOUNDS_EPS`` and whether they are finite, computed once per spec."""
-    cached = _BOUNDS.get(id(spec))
-    if cached is None or cached[0] is not spec:
-        low, high = spec.minimum - BOUNDS_EPS, spec.maximum + BOUNDS_EPS
-        cached = _BOUNDS[id(spec)] = (spec, low, high, bool(np.isfinite(low).all() and np.isfinite(high).all()))
-    return cached[1], cached[2], cached[3]
-
-
-_BOUNDS: dict[int, tuple[ActionSpec, np.ndarray, np.ndarray, bool]] = {}
 
 
 def _stale_context(chunk: ActionChunk, state: EpisodeState, chunk_kind: str, env_steps: int) -> str:
