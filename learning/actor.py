@@ -21,17 +21,19 @@ class LearnedActor:
 
     needs_world = False
 
-    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int) -> None:
+    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int, noise: float = 1.0) -> None:
         from learning import features as F
 
         self.net, self.config, self.norm = net, config, norm
+        self.noise = float(noise)  # a flow head's starting noise scale (0: the flow's path from the noise's mean)
+        self._rng = np.random.default_rng(0)
         self.horizon = min(int(horizon), int(config["chunk"]))
         self.vocab = F.Vocab(config["vocab"][2:])
         self.state_keys = list(config["state_keys"])
         self.seconds: list[float] = []
 
     @classmethod
-    def load(cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None) -> LearnedActor:
+    def load(cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None, noise: float = 1.0) -> LearnedActor:
         """Load a checkpoint dir; a pickle, a torn pair or an action spec unlike ``env``'s is a one-line ConfigError."""
         import torch
 
@@ -59,11 +61,15 @@ class LearnedActor:
             return VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
         net = actor_net(config)
         norm = load_weights(net, tensors, Path(path))
-        return cls(net, config, norm, horizon)
+        return cls(net, config, norm, horizon, noise)
 
     def available(self) -> bool:
         """Weights are loaded."""
         return True
+
+    def reset(self, seed: int) -> None:
+        """A flow head's noise is drawn from the episode's seed: an episode replays exactly."""
+        self._rng = np.random.default_rng(seed)
 
     def features(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The model inputs for one request (the training code path, with a batch of one)."""
@@ -94,8 +100,11 @@ class LearnedActor:
 
         t0 = time.perf_counter()
         x, sub, task = self.features(request)
+        noise = None
+        if self.net.flow is not None:
+            noise = torch.from_numpy(self.noise * self._rng.standard_normal((1, self.net.flow.out_dim), dtype=np.float32))
         with torch.no_grad():
-            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
+            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task), noise=noise)[0].numpy()
         actions = to_chunk(y, self.norm, request, self.horizon)
         self.seconds.append(time.perf_counter() - t0)
         return actions
@@ -106,7 +115,15 @@ def actor_net(config: dict[str, Any]) -> Any:
     from learning.model import ActorNet
 
     keys = ("hidden", "layers", "text_dim")
-    return ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **{k: config[k] for k in keys})
+    return ActorNet(
+        config["feat_dim"],
+        len(config["vocab"]),
+        config["action_dim"],
+        config["chunk"],
+        head=config.get("head", "regress"),
+        flow_steps=int(config.get("flow_steps", 10)),
+        **{k: config[k] for k in keys},
+    )
 
 
 def load_weights(net: Any, tensors: dict[str, Any], path: Path) -> dict[str, np.ndarray]:
