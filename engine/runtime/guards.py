@@ -24,31 +24,64 @@ from engine.types import ActionChunk, ActionSpec
 BOUNDS_EPS = 1e-6
 
 
-def check_all(checks: tuple[Check, ...], state: EpisodeState) -> Blocked | None:
-    """The first failing requirement as a Blocked, or None if all hold."""
+def unmet(checks: tuple[Check, ...], state: EpisodeState) -> Check | None:
+    """The first requirement that does not hold now, or None (nothing is built: the admissible set asks this of
+    every skill each decision, and most of its answers are "not now")."""
     store = state.store
     for check in checks:
         if check.kind is not None:
-            if not store.has(check.kind):
-                return Blocked(BlockCode.missing_input, f"'{check.kind}' does not exist", {"kind": check.kind})
-            if not store.is_fresh(check.kind):
-                return Blocked(BlockCode.stale_input, f"'{check.kind}' is stale", {"kind": check.kind})
+            if not store.is_fresh(check.kind):  # a kind with no artifact is not fresh either
+                return check
         elif not check.predicate(state, **check.args):  # type: ignore[misc]
-            return Blocked(BlockCode.prerequisite_unmet, f"{check.label} does not hold", {"predicate": check.label})
+            return check
     return None
 
 
-def skill_precondition(skill: CompiledSkill, state: EpisodeState) -> Blocked | None:
-    """Reads present (and fresh where required), prerequisites hold, call budget left."""
+def blocked_by(check: Check, state: EpisodeState) -> Blocked:
+    """Why ``check`` does not hold, as a Blocked."""
+    if check.kind is None:
+        return Blocked(BlockCode.prerequisite_unmet, f"{check.label} does not hold", {"predicate": check.label})
+    if not state.store.has(check.kind):
+        return Blocked(BlockCode.missing_input, f"'{check.kind}' does not exist", {"kind": check.kind})
+    return Blocked(BlockCode.stale_input, f"'{check.kind}' is stale", {"kind": check.kind})
+
+
+def check_all(checks: tuple[Check, ...], state: EpisodeState) -> Blocked | None:
+    """The first failing requirement as a Blocked, or None if all hold."""
+    check = unmet(checks, state)
+    return None if check is None else blocked_by(check, state)
+
+
+#: What :func:`skill_unmet` answers for a skill that used its call budget.
+CALLS_SPENT = "calls"
+
+
+def skill_unmet(skill: CompiledSkill, state: EpisodeState) -> str | tuple[str, bool] | Check | None:
+    """What first stops ``skill`` now: :data:`CALLS_SPENT`, a read ``(kind, must_be_fresh)``, a requirement, or
+    None when its contract holds (reads present, fresh where required, prerequisites, call budget)."""
     if skill.spec.max_calls is not None and state.skill_calls[skill.name] >= skill.spec.max_calls:
-        return Blocked(BlockCode.budget_exhausted, f"'{skill.name}' used its {skill.spec.max_calls} calls")
+        return CALLS_SPENT
     store = state.store
-    for kind, must_be_fresh in skill.reads:
-        if not store.has(kind):
-            return Blocked(BlockCode.missing_input, f"'{skill.name}' reads '{kind}', which does not exist", {"kind": kind})
-        if must_be_fresh and not store.is_fresh(kind):
-            return Blocked(BlockCode.stale_input, f"'{skill.name}' reads '{kind}', which is stale", {"kind": kind})
-    return check_all(skill.requires, state)
+    for read in skill.reads:
+        kind, must_be_fresh = read
+        if not (store.is_fresh(kind) if must_be_fresh else store.has(kind)):
+            return read
+    return unmet(skill.requires, state)
+
+
+def skill_precondition(skill: CompiledSkill, state: EpisodeState) -> Blocked | None:
+    """:func:`skill_unmet` as a Blocked."""
+    why = skill_unmet(skill, state)
+    if why is None:
+        return None
+    if why == CALLS_SPENT:
+        return Blocked(BlockCode.budget_exhausted, f"'{skill.name}' used its {skill.spec.max_calls} calls")
+    if isinstance(why, Check):
+        return blocked_by(why, state)
+    kind = why[0]
+    if not state.store.has(kind):
+        return Blocked(BlockCode.missing_input, f"'{skill.name}' reads '{kind}', which does not exist", {"kind": kind})
+    return Blocked(BlockCode.stale_input, f"'{skill.name}' reads '{kind}', which is stale", {"kind": kind})
 
 
 def g_skill(
@@ -89,8 +122,9 @@ def g_advance(compiled: CompiledLoop, state: EpisodeState) -> Blocked | None:
     phase = compiled.phases[state.phase]
     if phase.next is None:
         return Blocked(BlockCode.no_successor, f"phase '{state.phase}' is left only by routes")
-    blocked = check_all(phase.exit, state)
-    if blocked is not None:
+    check = unmet(phase.exit, state)
+    if check is not None:
+        blocked = blocked_by(check, state)
         return Blocked(BlockCode.exit_unmet, f"exit evidence of '{state.phase}': {blocked.detail}", blocked.evidence)
     return None
 
@@ -120,13 +154,12 @@ def guard(
 
 def admissible(compiled: CompiledLoop, state: EpisodeState) -> tuple[Decision, ...]:
     """``A_t``: the skills of the current phase whose contract holds now, AdvanceStage, FinishRun."""
-    out: list[Decision] = []
-    for name in compiled.phases[state.phase].skills:
-        if skill_precondition(compiled.skills[name], state) is None:
-            out.append(run_skill(name))
-    if g_advance(compiled, state) is None:
+    phase = compiled.phases[state.phase]
+    skills = compiled.skills
+    out: list[Decision] = [run_skill(name) for name in phase.skills if skill_unmet(skills[name], state) is None]
+    if phase.next is not None and unmet(phase.exit, state) is None:  # g_advance, without building its refusal
         out.append(ADVANCE)
-    if g_finish(compiled, state) is None:
+    if phase.finish_allowed and unmet(compiled.finish_requires, state) is None:  # g_finish, likewise
         out.append(FINISH)
     return tuple(out)
 

@@ -18,6 +18,7 @@ from engine.record.trace import TraceWriter, read_trace
 from engine.runtime.artifacts import stamp_of
 from engine.runtime.events import DecisionMade, SkillRan
 from engine.runtime.faults import FaultKind, FaultSpec, with_faults
+from engine.runtime.guards import ADVANCE, FINISH, g_advance, g_finish, run_skill, skill_precondition
 from engine.runtime.loop import AgentLoop
 from engine.testing.doubles import ToyEnv, ToyExpert, ToyOracle
 from tests.helpers import TOY, Recorder, consistent, fresh, planner, scheduler, validated
@@ -82,6 +83,31 @@ class Auditor:
             self.violations.append("an action ran from a chunk computed on a stale observation")
 
 
+class GuardAgreement:
+    """Wraps a scheduler: every admissible set it is offered is exactly the decisions whose guard, asked for its
+    reason, would let them through (the set is computed without building refusals; the guards build them)."""
+
+    def __init__(self, inner: Any, compiled: CompiledLoop) -> None:
+        self.inner, self.compiled = inner, compiled
+        self.loop: Any = None  # set once the loop exists
+        self.disagreements: list[str] = []
+        self.checked = 0
+
+    def propose(self, view: Any) -> Any:
+        state = self.loop._episode.state
+        held = [
+            run_skill(n) for n in self.compiled.phases[state.phase].skills if skill_precondition(self.compiled.skills[n], state) is None
+        ]
+        held += [d for d, g in ((ADVANCE, g_advance), (FINISH, g_finish)) if g(self.compiled, state) is None]
+        self.checked += 1
+        if tuple(held) != view.admissible:
+            self.disagreements.append(f"step {state.step} in {state.phase}: offered {view.admissible}, guards hold for {held}")
+        return self.inner.propose(view)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
 class AuditedEnv(ToyEnv):
     auditor: Auditor
 
@@ -99,13 +125,15 @@ def test_no_skill_or_action_without_every_guard(seed: int, p_admissible: float, 
     auditor = Auditor(V.compiled)
     env = AuditedEnv(V.task)
     env.auditor = auditor
-    sched = scheduler("random", V.compiled, seed, p_admissible=p_admissible, p_finish=0.01)
+    sched = GuardAgreement(scheduler("random", V.compiled, seed, p_admissible=p_admissible, p_finish=0.01), V.compiled)
     actor, world, injector = with_faults(ToyExpert(8), env, [FaultSpec(kind=k, probability=0.5, times=2) for k in faults], seed)
     loop = AgentLoop(auditor.wrap(), world, sched, actor=actor, verifier=ToyOracle(), planner=planner(), strict=True)
+    sched.loop = loop
     injector.on_fire = loop.note_fault
     rec = Recorder()
     loop.run_episode(seed, observers=[rec])
     assert auditor.violations == []
+    assert sched.checked > 0 and sched.disagreements == []
     # every skill that ran was proposed from the admissible set of its step
     proposals = {e.step: e for e in rec.events if isinstance(e, DecisionMade)}
     for ran in (e for e in rec.events if isinstance(e, SkillRan)):
