@@ -21,11 +21,14 @@ class LearnedActor:
 
     needs_world = False
 
-    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int, noise: float = 1.0) -> None:
+    def __init__(
+        self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int, noise: float = 1.0, samples: int = 1
+    ) -> None:
         from learning import features as F
 
         self.net, self.config, self.norm = net, config, norm
         self.noise = float(noise)  # a flow head's starting noise scale (0: the flow's path from the noise's mean)
+        self.samples = int(samples)  # a flow head's chunks drawn per request; it acts with their medoid
         self._rng = np.random.default_rng(0)
         self.horizon = min(int(horizon), int(config["chunk"]))
         self.vocab = F.Vocab(config["vocab"][2:])
@@ -33,7 +36,9 @@ class LearnedActor:
         self.seconds: list[float] = []
 
     @classmethod
-    def load(cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None, noise: float = 1.0) -> LearnedActor:
+    def load(
+        cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None, noise: float = 1.0, samples: int = 1
+    ) -> LearnedActor:
         """Load a checkpoint dir; a pickle, a torn pair or an action spec unlike ``env``'s is a one-line ConfigError."""
         import torch
 
@@ -61,7 +66,7 @@ class LearnedActor:
             return VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
         net = actor_net(config)
         norm = load_weights(net, tensors, Path(path))
-        return cls(net, config, norm, horizon, noise)
+        return cls(net, config, norm, horizon, noise, samples)
 
     def available(self) -> bool:
         """Weights are loaded."""
@@ -100,14 +105,35 @@ class LearnedActor:
 
         t0 = time.perf_counter()
         x, sub, task = self.features(request)
-        noise = None
-        if self.net.flow is not None:
-            noise = torch.from_numpy(self.noise * self._rng.standard_normal((1, self.net.flow.out_dim), dtype=np.float32))
-        with torch.no_grad():
-            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task), noise=noise)[0].numpy()
+        if self.net.flow is None:
+            with torch.no_grad():
+                y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
+        else:
+            y = self._sampled(request, x, sub, task)
         actions = to_chunk(y, self.norm, request, self.horizon)
         self.seconds.append(time.perf_counter() - t0)
         return actions
+
+    def _sampled(self, request: Any, x: np.ndarray, sub: np.ndarray, task: np.ndarray) -> np.ndarray:
+        """A flow head's chunk: ``samples`` chunks from noise of this episode's stream; with several, the medoid
+        over the steps to be executed (the one nearest the others: one of the answers, not their average)."""
+        import torch
+
+        k = max(1, self.samples)
+        noise = self.noise * self._rng.standard_normal((k, self.net.flow.out_dim), dtype=np.float32)
+        rep = lambda a: torch.from_numpy(np.repeat(a, k, axis=0))
+        with torch.no_grad():
+            ys = self.net(rep(x), rep(sub), rep(task), noise=torch.from_numpy(noise)).numpy()
+        if k == 1:
+            return ys[0]
+        h = max(1, min(int(request.horizon or self.horizon), ys.shape[1]))
+        return ys[medoid(ys[:, :h])]
+
+
+def medoid(chunks: np.ndarray) -> int:
+    """The index of the chunk (K, H, D) with the least summed L1 distance to the others."""
+    flat = chunks.reshape(len(chunks), -1)
+    return int(np.abs(flat[:, None] - flat[None]).sum((1, 2)).argmin())
 
 
 def actor_net(config: dict[str, Any]) -> Any:

@@ -32,6 +32,9 @@ class LearnedParams(BaseModel):
         ge=0.0,
         description="a flow head's starting noise, in standard deviations (0: its path from the mean; ignored by a regression head)",
     )
+    samples: PositiveInt = Field(
+        1, description="a flow head's chunks drawn per request; with several it acts with their medoid (ignored by a regression head)"
+    )
 
     @model_validator(mode="after")
     def _fits_the_requests(self) -> LearnedParams:
@@ -66,7 +69,9 @@ def make_learned(params: LearnedParams, env: Any) -> Any:
     """The learned actor: no privileged state (``needs_world`` is false)."""
     from learning.actor import LearnedActor
 
-    return LearnedActor.load(params.path(), horizon=params.horizon, threads=params.threads, env=env, noise=params.noise)
+    return LearnedActor.load(
+        params.path(), horizon=params.horizon, threads=params.threads, env=env, noise=params.noise, samples=params.samples
+    )
 
 
 def _trained_on(path: str) -> str | None:

@@ -204,13 +204,21 @@ def test_flow_loss_is_zero_for_the_exact_velocity_and_ignores_masked_steps() -> 
     assert float(head.loss(torch.zeros(3, 4), target, mask, noise, t)) == 0.0
 
 
+def test_the_medoid_is_one_of_the_answers_not_their_average() -> None:
+    from learning.actor import medoid
+
+    two_modes = np.array([0.0, 0.1, 10.0, 0.06]).reshape(4, 1, 1) * np.ones((4, 2, 3))
+    assert medoid(two_modes) in (1, 3)  # a chunk in the middle of the larger mode, not the mean 2.5 nor the outlier
+    assert medoid(np.ones((1, 2, 3))) == 0
+
+
 def test_masked_steps_hold_the_segment_last_label() -> None:
     from learning.train import held_past_end
 
-    labels = np.arange(2 * 4 * 1, dtype=np.float32).reshape(2, 4, 1)
+    labels = np.arange(2 * 4 * 3, dtype=np.float32).reshape(2, 4, 3)
     mask = np.array([[True, True, False, False], [True, True, True, True]])
     held = held_past_end(labels, mask)
-    assert held[0, :, 0].tolist() == [0.0, 1.0, 1.0, 1.0]
+    np.testing.assert_array_equal(held[0], labels[0, [0, 1, 1, 1]])  # every action dimension held
     np.testing.assert_array_equal(held[1], labels[1])
 
 
@@ -246,6 +254,11 @@ def test_a_flow_head_actor_samples_reproducibly_per_episode(dataset: Path, tmp_p
     assert a.shape == (16, 9) and np.array_equal(actor.act(request), a) and not np.array_equal(a, b)
     actor.noise = 0.0
     np.testing.assert_array_equal(actor.act(request), actor.act(request))
+    actor.noise, actor.samples = 1.0, 5
+    actor.reset(7)
+    c = actor.act(request)
+    actor.reset(7)
+    assert c.shape == (16, 9) and np.array_equal(actor.act(request), c)
     proc = run_esk(
         "run",
         "task=lift_brick",
