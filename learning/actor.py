@@ -21,24 +21,17 @@ class LearnedActor:
 
     needs_world = False
 
-    def __init__(
-        self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int, noise: float = 1.0, samples: int = 1
-    ) -> None:
+    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], horizon: int) -> None:
         from learning import features as F
 
         self.net, self.config, self.norm = net, config, norm
-        self.noise = float(noise)  # a flow head's starting noise scale (0: the flow's path from the noise's mean)
-        self.samples = int(samples)  # a flow head's chunks drawn per request; it acts with their medoid
-        self._rng = np.random.default_rng(0)
         self.horizon = min(int(horizon), int(config["chunk"]))
         self.vocab = F.Vocab(config["vocab"][2:])
         self.state_keys = list(config["state_keys"])
         self.seconds: list[float] = []
 
     @classmethod
-    def load(
-        cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None, noise: float = 1.0, samples: int = 1
-    ) -> LearnedActor:
+    def load(cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None) -> LearnedActor:
         """Load a checkpoint dir; a pickle, a torn pair or an action spec unlike ``env``'s is a one-line ConfigError."""
         import torch
 
@@ -66,15 +59,11 @@ class LearnedActor:
             return VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
         net = actor_net(config)
         norm = load_weights(net, tensors, Path(path))
-        return cls(net, config, norm, horizon, noise, samples)
+        return cls(net, config, norm, horizon)
 
     def available(self) -> bool:
         """Weights are loaded."""
         return True
-
-    def reset(self, seed: int) -> None:
-        """A flow head's noise is drawn from the episode's seed: an episode replays exactly."""
-        self._rng = np.random.default_rng(seed)
 
     def features(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The model inputs for one request (the training code path, with a batch of one)."""
@@ -105,35 +94,11 @@ class LearnedActor:
 
         t0 = time.perf_counter()
         x, sub, task = self.features(request)
-        if self.net.flow is None:
-            with torch.no_grad():
-                y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
-        else:
-            y = self._sampled(request, x, sub, task)
+        with torch.no_grad():
+            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
         actions = to_chunk(y, self.norm, request, self.horizon)
         self.seconds.append(time.perf_counter() - t0)
         return actions
-
-    def _sampled(self, request: Any, x: np.ndarray, sub: np.ndarray, task: np.ndarray) -> np.ndarray:
-        """A flow head's chunk: ``samples`` chunks from noise of this episode's stream; with several, the medoid
-        over the steps to be executed (the one nearest the others: one of the answers, not their average)."""
-        import torch
-
-        k = max(1, self.samples)
-        noise = self.noise * self._rng.standard_normal((k, self.net.flow.out_dim), dtype=np.float32)
-        rep = lambda a: torch.from_numpy(np.repeat(a, k, axis=0))
-        with torch.no_grad():
-            ys = self.net(rep(x), rep(sub), rep(task), noise=torch.from_numpy(noise)).numpy()
-        if k == 1:
-            return ys[0]
-        h = max(1, min(int(request.horizon or self.horizon), ys.shape[1]))
-        return ys[medoid(ys[:, :h])]
-
-
-def medoid(chunks: np.ndarray) -> int:
-    """The index of the chunk (K, H, D) with the least summed L1 distance to the others."""
-    flat = chunks.reshape(len(chunks), -1)
-    return int(np.abs(flat[:, None] - flat[None]).sum((1, 2)).argmin())
 
 
 def actor_net(config: dict[str, Any]) -> Any:
@@ -141,15 +106,7 @@ def actor_net(config: dict[str, Any]) -> Any:
     from learning.model import ActorNet
 
     keys = ("hidden", "layers", "text_dim")
-    return ActorNet(
-        config["feat_dim"],
-        len(config["vocab"]),
-        config["action_dim"],
-        config["chunk"],
-        head=config.get("head", "regress"),
-        flow_steps=int(config.get("flow_steps", 10)),
-        **{k: config[k] for k in keys},
-    )
+    return ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **{k: config[k] for k in keys})
 
 
 def load_weights(net: Any, tensors: dict[str, Any], path: Path) -> dict[str, np.ndarray]:

@@ -27,14 +27,6 @@ class LearnedParams(BaseModel):
     )
     horizon: PositiveInt = Field(16, description="actions per chunk (at most the model's chunk length)")
     threads: PositiveInt = Field(1, description="torch CPU threads for inference")
-    noise: float = Field(
-        1.0,
-        ge=0.0,
-        description="a flow head's starting noise, in standard deviations (0: its path from the mean; ignored by a regression head)",
-    )
-    samples: PositiveInt = Field(
-        1, description="a flow head's chunks drawn per request; with several it acts with their medoid (ignored by a regression head)"
-    )
 
     @model_validator(mode="after")
     def _fits_the_requests(self) -> LearnedParams:
@@ -69,9 +61,7 @@ def make_learned(params: LearnedParams, env: Any) -> Any:
     """The learned actor: no privileged state (``needs_world`` is false)."""
     from learning.actor import LearnedActor
 
-    return LearnedActor.load(
-        params.path(), horizon=params.horizon, threads=params.threads, env=env, noise=params.noise, samples=params.samples
-    )
+    return LearnedActor.load(params.path(), horizon=params.horizon, threads=params.threads, env=env)
 
 
 def _trained_on(path: str) -> str | None:

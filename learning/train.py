@@ -144,11 +144,6 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     feats = ((s.feats - f_mean) / f_std).astype(np.float32)
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
-    head, flow_steps = str(learner.get("head", "regress")), int(learner.get("flow_steps", 10))
-    if head not in ("regress", "flow"):
-        raise ConfigError("learner.head", f"must be regress or flow, got {head!r}")
-    if flow_steps < 1:
-        raise ConfigError("learner.flow_steps", f"must be at least 1, got {flow_steps}")
     torch.manual_seed(seed)
     net = ActorNet(
         feats.shape[1],
@@ -158,8 +153,6 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         hidden=int(learner["hidden"]),
         layers=int(learner["layers"]),
         text_dim=int(learner["text_dim"]),
-        head=head,
-        flow_steps=flow_steps,
     )
     config = {
         **base_config("features", learner, ds, data, seed, vocab, train_eps, eval_eps),
@@ -168,8 +161,6 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         "hidden": int(learner["hidden"]),
         "layers": int(learner["layers"]),
         "text_dim": int(learner["text_dim"]),
-        "head": head,
-        "flow_steps": flow_steps,
         "feat_dim": int(feats.shape[1]),
         "train_frames": len(train_rows),
     }
@@ -179,24 +170,10 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
         labels, mask = chunk_labels(actions, s.segment_end, rows, H)
         r = torch.from_numpy(rows)
-        if net.flow is None:
-            return masked_l1(net(feats_t[r], sub_t[r], task_t[r]), labels, mask)
-        if not train:  # held out: the L1 of a sampled chunk, comparable with the regression head's loss
-            return masked_l1(net(feats_t[r], sub_t[r], task_t[r], noise=torch.randn(len(rows), H * D)), labels, mask)
-        target = torch.from_numpy(held_past_end(labels, mask)).reshape(len(rows), H * D)
-        m = torch.from_numpy(np.repeat(mask, D, axis=1)).float()
-        return net.flow.loss(net.condition(feats_t[r], sub_t[r], task_t[r]), target, m)
+        return masked_l1(net(feats_t[r], sub_t[r], task_t[r]), labels, mask)
 
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset"))
-
-
-def held_past_end(labels: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Labels (B, H, D) with every masked step holding the segment's last label (a flow's input needs every step
-    defined; the next subgoal's actions are no answer to this request)."""
-    last = np.maximum(mask.sum(1) - 1, 0)  # a row is a labelled frame, so its first step is always a label
-    idx = np.minimum(np.arange(mask.shape[1])[None, :], last[:, None])
-    return np.take_along_axis(labels, idx[:, :, None], axis=1)
 
 
 def masked_l1(pred: Any, labels: np.ndarray, mask: np.ndarray) -> Any:
@@ -254,9 +231,17 @@ def fit(job: Job, learner: dict[str, Any], out: Path, seed: int, progress: bool 
         )
         if any(old.get(k) != config.get(k) for k in job.resume_keys):
             raise other
+        planned = (old.get("learner") or {}).get("steps", steps)
+        if int(planned) != steps:  # the learning-rate schedule spans the planned steps: it cannot be stretched
+            raise ConfigError(
+                "learner.steps",
+                f"the run in {out} was planned for {planned} steps, not {steps}",
+                value=steps,
+                hint=f"rerun with learner.steps={planned} to resume it, or train into a new out dir",
+            )
         try:
             net.load_state_dict(state["net"])
-        except RuntimeError:  # another architecture (a regression head's run resumed with learner.head=flow)
+        except RuntimeError:  # another architecture (learner.hidden, layers, chunk… changed since)
             raise other from None
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])

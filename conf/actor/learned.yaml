@@ -8,5 +8,3 @@ task_checkpoint: null  # the w/o Subtask actor: one trained with learner.conditi
 conditioning: ${oc.select:loop.skills.execute_chunk.params.conditioning,subgoal}
 horizon: 16
 threads: 1
-noise: 1.0            # a flow head's (learner.head=flow) starting noise in standard deviations; 0: the path from the mean
-samples: 1            # a flow head's chunks per request; with several it acts with their medoid (one answer, not an average)

@@ -10,8 +10,6 @@ hidden: 512
 layers: 3
 text_dim: 64
 chunk: 16             # actions per predicted chunk; labels are cut at the subgoal boundary (masked L1)
-head: regress         # regress (one chunk per request, masked L1) | flow (a chunk sampled by flow matching: several answers stay apart)
-flow_steps: 10        # Euler steps from noise to a chunk (head: flow)
 eval_fraction: 0.05   # episodes held out for the eval loss
 eval_every: 1000
 checkpoint_every: 2000

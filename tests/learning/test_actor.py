@@ -180,102 +180,17 @@ def test_a_whole_task_actor_never_reads_the_subgoal(dataset: Path, tmp_path: Pat
     np.testing.assert_array_equal(a, b)
 
 
-def test_flow_loss_is_zero_for_the_exact_velocity_and_ignores_masked_steps() -> None:
-    """Flow matching: the head is scored on ``chunk - noise`` at the interpolated point, masked steps excluded."""
-    import torch
-
-    from learning.model import FlowHead
-
-    head = FlowHead(cond_dim=4, out_dim=6, hidden=8, layers=1, steps=4)
-    target, noise, t = torch.randn(3, 6), torch.randn(3, 6), torch.rand(3, 1)
-    seen = {}
-
-    def exact(h: Any, x: Any, tt: Any) -> Any:
-        seen["x"] = x
-        return target - noise
-
-    head.velocity = exact  # type: ignore[method-assign]
-    mask = torch.ones(3, 6)
-    assert float(head.loss(torch.zeros(3, 4), target, mask, noise, t)) == 0.0
-    torch.testing.assert_close(seen["x"], (1 - t) * noise + t * target)
-    head.velocity = lambda h, x, tt: exact(h, x, tt) + torch.cat([torch.zeros(3, 3), torch.full((3, 3), 5.0)], 1)  # type: ignore[method-assign]
-    assert float(head.loss(torch.zeros(3, 4), target, mask, noise, t)) == 12.5  # 25 on half the entries
-    mask[:, 3:] = 0.0  # the wrong steps are masked: no error left
-    assert float(head.loss(torch.zeros(3, 4), target, mask, noise, t)) == 0.0
-
-
-def test_the_medoid_is_one_of_the_answers_not_their_average() -> None:
-    from learning.actor import medoid
-
-    two_modes = np.array([0.0, 0.1, 10.0, 0.06]).reshape(4, 1, 1) * np.ones((4, 2, 3))
-    assert medoid(two_modes) in (1, 3)  # a chunk in the middle of the larger mode, not the mean 2.5 nor the outlier
-    assert medoid(np.ones((1, 2, 3))) == 0
-
-
-def test_masked_steps_hold_the_segment_last_label() -> None:
-    from learning.train import held_past_end
-
-    labels = np.arange(2 * 4 * 3, dtype=np.float32).reshape(2, 4, 3)
-    mask = np.array([[True, True, False, False], [True, True, True, True]])
-    held = held_past_end(labels, mask)
-    np.testing.assert_array_equal(held[0], labels[0, [0, 1, 1, 1]])  # every action dimension held
-    np.testing.assert_array_equal(held[1], labels[1])
-
-
-def test_a_flow_head_actor_samples_reproducibly_per_episode(dataset: Path, tmp_path: Path, tiny: dict[str, Any], run_esk: Any) -> None:
-    """``learner.head=flow``: the checkpoint records it; the loaded actor integrates the flow from noise drawn from
-    the episode's seed (the same seed, the same chunk), ``noise=0`` is deterministic, and it runs in the loop."""
-    from engine.types import ActRequest, Plan
-    from learning.actor import LearnedActor
-    from learning.lerobot import open_dataset
-    from learning.train import train
-
-    train({**tiny, "steps": 5, "head": "flow", "flow_steps": 3}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
-    actor = LearnedActor.load(tmp_path / "t" / "checkpoint")
-    assert actor.config["head"] == "flow" and actor.net.flow is not None and actor.net.flow.steps == 3
-    row = open_dataset(dataset).frames.slice(0, 1).to_pylist()[0]
-    obs = {
-        k[len("observation.features.") :]: np.asarray(v) for k, v in row.items() if k.startswith("observation.features.") and v is not None
-    }
-    plan = Plan.from_texts(json.loads(row["request.plan"]))
-    request = ActRequest(
-        instruction="lift the brick",
-        observation=obs,
-        horizon=16,
-        plan=plan.subgoals,
-        task="lift_brick",
-        subgoal=plan.subgoals[0],
-        subgoal_index=0,
-    )
-    actor.reset(7)
-    a = actor.act(request)
-    b = actor.act(request)
-    actor.reset(7)
-    assert a.shape == (16, 9) and np.array_equal(actor.act(request), a) and not np.array_equal(a, b)
-    actor.noise = 0.0
-    np.testing.assert_array_equal(actor.act(request), actor.act(request))
-    actor.noise, actor.samples = 1.0, 5
-    actor.reset(7)
-    c = actor.act(request)
-    actor.reset(7)
-    assert c.shape == (16, 9) and np.array_equal(actor.act(request), c)
-    proc = run_esk(
-        "run",
-        "task=lift_brick",
-        "actor=learned",
-        f"actor.checkpoint={tmp_path / 't' / 'checkpoint'}",
-        "actor.noise=0.5",
-        "run.episodes=1",
-        "loop.budgets.steps=30",
-        f"hydra.run.dir={tmp_path / 'run'}",
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert (tmp_path / "run" / "summary.json").exists()
-
-
-def test_a_bad_head_is_a_config_error(dataset: Path, tmp_path: Path, tiny: dict[str, Any]) -> None:
+def test_resuming_into_a_run_of_another_model_is_a_config_error(dataset: Path, tmp_path: Path, tiny: dict[str, Any]) -> None:
+    """A rerun in the same dir resumes; with another architecture it refuses, naming the state file (no traceback)."""
     from engine import ConfigError
     from learning.train import train
 
-    with pytest.raises(ConfigError, match=r"learner\.head"):
-        train({**tiny, "steps": 1, "head": "diffusion"}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    out = tmp_path / "t"
+    train({**tiny, "steps": 4, "checkpoint_every": 2}, str(dataset), out, progress=False, log=lambda m: None)
+    with pytest.raises(ConfigError, match="another dataset or model") as err:
+        train({**tiny, "steps": 4, "hidden": 32}, str(dataset), out, progress=False, log=lambda m: None)
+    assert "checkpoint" in str(err.value)
+    with pytest.raises(ConfigError, match=r"learner\.steps.*planned for 4 steps, not 8"):  # a one-cycle schedule cannot be stretched
+        train({**tiny, "steps": 8}, str(dataset), out, progress=False, log=lambda m: None)
+    metrics = train({**tiny, "steps": 4}, str(dataset), out, progress=False, log=lambda m: None)  # the same model resumes
+    assert metrics["steps"] == 4 and metrics["steps_this_run"] == 0
