@@ -231,13 +231,13 @@ def fit(job: Job, learner: dict[str, Any], out: Path, seed: int, progress: bool 
         )
         if any(old.get(k) != config.get(k) for k in job.resume_keys):
             raise other
-        planned = (old.get("learner") or {}).get("steps", steps)
-        if int(planned) != steps:  # the learning-rate schedule spans the planned steps: it cannot be stretched
+        planned = int((old.get("learner") or {}).get("steps", steps))
+        if steps > planned:  # the learning-rate schedule spans the planned steps: it can stop early, not stretch
             raise ConfigError(
                 "learner.steps",
                 f"the run in {out} was planned for {planned} steps, not {steps}",
                 value=steps,
-                hint=f"rerun with learner.steps={planned} to resume it, or train into a new out dir",
+                hint=f"rerun with learner.steps={planned} (or fewer) to resume it, or train into a new out dir",
             )
         try:
             net.load_state_dict(state["net"])
