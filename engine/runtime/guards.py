@@ -74,7 +74,7 @@ def skill_precondition(skill: CompiledSkill, state: EpisodeState) -> Blocked | N
     why = skill_unmet(skill, state)
     if why is None:
         return None
-    if why == CALLS_SPENT:
+    if why is CALLS_SPENT:
         return Blocked(BlockCode.budget_exhausted, f"'{skill.name}' used its {skill.spec.max_calls} calls")
     if isinstance(why, Check):
         return blocked_by(why, state)

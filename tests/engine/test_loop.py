@@ -367,3 +367,40 @@ def test_r_act_numbers_block_nonfinite_values_even_with_unbounded_actions() -> N
     blocked = check_values(np.array([[1.5, 0.0]]), bounded)
     assert blocked is not None and blocked.code.value == "chunk_bounds"
     assert check_values(np.array([[1.0 + 5e-7, -1.0 - 5e-7]]), bounded) is None  # within BOUNDS_EPS
+
+
+def test_every_refusal_names_its_reason_and_the_admissible_set_agrees() -> None:
+    """The guards build a refusal only from what :func:`skill_unmet` / :func:`unmet` found: a missing read, a stale
+    read, a spent call budget, unmet exit evidence (a predicate); the admissible set offers exactly the rest."""
+    import dataclasses
+
+    from engine.runtime.decisions import BlockCode
+    from engine.runtime.episode import Episode
+    from engine.runtime.guards import ADVANCE, admissible, g_advance, run_skill, skill_precondition, skill_unmet
+
+    loop, env = toy_loop()
+    compiled = loop.compiled
+    ep = Episode(compiled, env, env.action_spec, lambda e: None, iter(range(1, 100)).__next__)
+    state = ep.state
+    ground = compiled.skills["ground_objects"]
+    blocked = skill_precondition(ground, state)
+    assert blocked is not None and blocked.code is BlockCode.missing_input and blocked.evidence == {"kind": "observation"}
+    assert run_skill("ground_objects") not in admissible(compiled, state)
+    env.reset(0)
+    ep.write("observation", env.observe(), "capture_observation")
+    assert skill_unmet(ground, state) is None and skill_precondition(ground, state) is None
+    assert run_skill("ground_objects") in admissible(compiled, state)
+    state.store.world_changed(5)  # a chunk ran: the observation no longer describes the world
+    blocked = skill_precondition(ground, state)
+    assert blocked is not None and blocked.code is BlockCode.stale_input and "stale" in blocked.detail
+    env.reset(0)
+    ep.write("observation", env.observe(), "capture_observation")
+    state.store.world_changed(0)
+    once = dataclasses.replace(ground, spec=ground.spec.model_copy(update={"max_calls": 1}))
+    state.skill_calls["ground_objects"] = 1
+    blocked = skill_precondition(once, state)
+    assert blocked is not None and blocked.code is BlockCode.budget_exhausted and "1 calls" in blocked.detail
+    state.phase = "preflight"  # its exit evidence is a predicate, readiness_passed, with no readiness yet
+    blocked = g_advance(compiled, state)
+    assert blocked is not None and blocked.code is BlockCode.exit_unmet and "readiness_passed" in blocked.detail
+    assert ADVANCE not in admissible(compiled, state)
