@@ -22,7 +22,7 @@ def summarize(value: Any, depth: int = 0) -> Any:
     if cls is int or cls is bool or value is None:  # the common plain values first: a store write summarizes every value
         return value
     if cls is str:
-        return value if len(value) <= SUMMARY_STR else value[: SUMMARY_STR - 1] + "…"
+        return _cut(value)
     if cls is dict:
         return {str(k): summarize(v, depth + 1) for k, v in list(value.items())[:16]} if depth < 2 else "dict"
     method = getattr(value, "summary", None)
@@ -33,7 +33,7 @@ def summarize(value: Any, depth: int = 0) -> Any:
     if isinstance(value, float):
         return round(value, 4) if math.isfinite(value) else str(value)
     if isinstance(value, str):
-        return value if len(value) <= SUMMARY_STR else value[: SUMMARY_STR - 1] + "…"
+        return _cut(value)
     if isinstance(value, Enum):
         return value.value
     if isinstance(value, np.ndarray | np.generic):
@@ -49,6 +49,11 @@ def summarize(value: Any, depth: int = 0) -> Any:
             return f"{type(value).__name__}[{len(value)}]"
         return [summarize(v, depth + 1) for v in value]
     return type(value).__name__
+
+
+def _cut(text: str) -> str:
+    """``text``, cut to :data:`SUMMARY_STR` characters."""
+    return text if len(text) <= SUMMARY_STR else text[: SUMMARY_STR - 1] + "…"
 
 
 def _summarize_array(a: np.ndarray) -> Any:

@@ -41,9 +41,14 @@ def blocked_by(check: Check, state: EpisodeState) -> Blocked:
     """Why ``check`` does not hold, as a Blocked."""
     if check.kind is None:
         return Blocked(BlockCode.prerequisite_unmet, f"{check.label} does not hold", {"predicate": check.label})
-    if not state.store.has(check.kind):
-        return Blocked(BlockCode.missing_input, f"'{check.kind}' does not exist", {"kind": check.kind})
-    return Blocked(BlockCode.stale_input, f"'{check.kind}' is stale", {"kind": check.kind})
+    return _absent_or_stale(state, check.kind, f"'{check.kind}'")
+
+
+def _absent_or_stale(state: EpisodeState, kind: str, subject: str) -> Blocked:
+    """The refusal for an artifact ``kind`` that is required but missing or stale (``subject`` starts the message)."""
+    if not state.store.has(kind):
+        return Blocked(BlockCode.missing_input, f"{subject} does not exist", {"kind": kind})
+    return Blocked(BlockCode.stale_input, f"{subject} is stale", {"kind": kind})
 
 
 def check_all(checks: tuple[Check, ...], state: EpisodeState) -> Blocked | None:
@@ -79,9 +84,7 @@ def skill_precondition(skill: CompiledSkill, state: EpisodeState) -> Blocked | N
     if isinstance(why, Check):
         return blocked_by(why, state)
     kind = why[0]
-    if not state.store.has(kind):
-        return Blocked(BlockCode.missing_input, f"'{skill.name}' reads '{kind}', which does not exist", {"kind": kind})
-    return Blocked(BlockCode.stale_input, f"'{skill.name}' reads '{kind}', which is stale", {"kind": kind})
+    return _absent_or_stale(state, kind, f"'{skill.name}' reads '{kind}', which")
 
 
 def g_skill(
