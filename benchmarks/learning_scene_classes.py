@@ -1,7 +1,7 @@
 """Success by kind of scene on the place tasks: where the brick lies against its neighbour decides the grasp.
 
     .venv/bin/python benchmarks/learning_scene_classes.py --task place_brick --start 6000 --seeds 50 \
-        [--checkpoint CKPT]   # without one: the scripted expert and the default loop
+        [--checkpoint CKPT] [--override KEY=VALUE ...]   # without a checkpoint: the scripted expert, the default loop
 
 Each seed's scene is classed from the expert's grasp planner at reset (privileged state, read by this script only,
 never given to an actor): *plain* (an upright grasp fits), *tilted* (only a grasp leaning away from the neighbour
@@ -44,10 +44,11 @@ def main() -> None:
     parser.add_argument("--start", type=int, default=6000)
     parser.add_argument("--seeds", type=int, default=50)
     parser.add_argument("--checkpoint", default=None, help="a learned actor (default: the scripted expert)")
+    parser.add_argument("--override", nargs="*", default=[], help="extra config overrides (after the calibrated loop's)")
     args = parser.parse_args()
     load_all()
     actor = ["actor=learned", f"actor.checkpoint={args.checkpoint}", *VARIANTS["skip4_tol_wide"]] if args.checkpoint else []
-    loop, comps = build_loop(validate_config(compose([f"task={args.task}", *actor])))
+    loop, comps = build_loop(validate_config(compose([f"task={args.task}", *actor, *args.override])))
     env = comps.env
     table: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     try:

@@ -29,9 +29,15 @@ class LearnedActor:
         self.vocab = F.Vocab(config["vocab"][2:])
         self.state_keys = list(config["state_keys"])
         self.seconds: list[float] = []
+        #: With ``waypoint`` (the hand goal, :mod:`learning.goal`), the arm follows the goal through this controller.
+        self.controller: Any = None
+        #: Per subgoal verb, what follows the goal (``arm``, ``fingers``); verbs not named act with the chunk. None: all, both.
+        self.goal_verbs: dict[str, tuple[str, ...]] | None = None
 
     @classmethod
-    def load(cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None) -> LearnedActor:
+    def load(
+        cls, path: str | Path, *, horizon: int = 16, threads: int = 1, env: Any = None, goal_verbs: dict[str, list[str]] | None = None
+    ) -> LearnedActor:
         """Load a checkpoint dir; a pickle, a torn pair or an action spec unlike ``env``'s is a one-line ConfigError."""
         import torch
 
@@ -59,7 +65,19 @@ class LearnedActor:
             return VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
         net = actor_net(config)
         norm = load_weights(net, tensors, Path(path))
-        return cls(net, config, norm, horizon)
+        actor = cls(net, config, norm, horizon)
+        if config.get("waypoint"):
+            if env is None or not hasattr(env, "robot_model"):
+                raise ConfigError(
+                    str(Path(path) / ck.CONFIG),
+                    "waypoint: this actor drives the arm to a hand goal and needs the robot's kinematic model",
+                    hint="deploy it on a dm_control env",
+                )
+            from learning.goal import GoalController
+
+            actor.controller = GoalController(env.robot_model())
+            actor.goal_verbs = None if goal_verbs is None else {k: tuple(v) for k, v in goal_verbs.items()}
+        return actor
 
     def available(self) -> bool:
         """Weights are loaded."""
@@ -88,6 +106,15 @@ class LearnedActor:
         x = (x - self.norm["f_mean"]) / self.norm["f_std"]
         return x.astype(np.float32), self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None]
 
+    def goal_parts(self, request: Any) -> tuple[str, ...]:
+        """What follows the hand goal on this request: ``arm``, ``fingers``, both or neither (no goal head)."""
+        if self.controller is None:
+            return ()
+        if self.goal_verbs is None:
+            return ("arm", "fingers")
+        verb = request.subgoal.verb if request.subgoal is not None else None
+        return tuple(self.goal_verbs.get(verb, ()))
+
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
         import torch
@@ -95,18 +122,35 @@ class LearnedActor:
         t0 = time.perf_counter()
         x, sub, task = self.features(request)
         with torch.no_grad():
-            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))[0].numpy()
-        actions = to_chunk(y, self.norm, request, self.horizon)
+            chunk, goal = self.net.heads(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+        actions = to_chunk(chunk[0].numpy(), self.norm, request, self.horizon)
+        parts = self.goal_parts(request)
+        if parts:
+            from learning.features import object_offset
+
+            goal_now = goal[0].numpy() * self.norm["g_std"] + self.norm["g_mean"]
+            anchor = object_offset(x * self.norm["f_std"] + self.norm["f_mean"])[0]
+            if "arm" in parts:
+                actions[:, :6] = self.controller.arm_chunk(request.observation, goal_now, anchor, len(actions))
+            if "fingers" in parts:
+                actions[:, 6:] = self.controller.finger_chunk(request.observation, goal_now, len(actions))
+            spec = request.action_spec
+            if spec is not None:
+                actions = np.clip(actions, spec.minimum, spec.maximum)
         self.seconds.append(time.perf_counter() - t0)
         return actions
 
 
 def actor_net(config: dict[str, Any]) -> Any:
     """The features network a checkpoint's config describes (weights not loaded)."""
+    from learning.goal import GOAL_DIM
     from learning.model import ActorNet
 
     keys = ("hidden", "layers", "text_dim")
-    return ActorNet(config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **{k: config[k] for k in keys})
+    goal = GOAL_DIM if config.get("waypoint") else 0
+    return ActorNet(
+        config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], goal=goal, **{k: config[k] for k in keys}
+    )
 
 
 def load_weights(net: Any, tensors: dict[str, Any], path: Path) -> dict[str, np.ndarray]:

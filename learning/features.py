@@ -133,6 +133,13 @@ def encode(
     return np.concatenate([state, o, t, extra], axis=1).astype(np.float32)
 
 
+def object_offset(feats: np.ndarray) -> np.ndarray:
+    """(N, 3) the subgoal object's position relative to the pinch site, read back from feature rows (zeros where
+    the subgoal has no object or the observation lacks it)."""
+    o = feats[:, feats.shape[1] - 2 * SLOT - EXTRA :][:, :SLOT]
+    return o[:, 0:3] * o[:, 14:15]
+
+
 def feature_dim(state_dim: int) -> int:
     """Length of a feature row."""
     return state_dim + 2 * SLOT + EXTRA

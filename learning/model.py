@@ -31,10 +31,19 @@ class TextBag(nn.Module):
 
 
 class ActorNet(nn.Module):
-    """(features, subgoal word ids, task word ids) → a chunk of ``chunk`` normalized actions."""
+    """(features, subgoal word ids, task word ids) → a chunk of ``chunk`` normalized actions (and, with ``goal``
+    outputs, a normalized hand goal: :mod:`learning.goal`)."""
 
     def __init__(
-        self, feat_dim: int, vocab: int, action_dim: int, chunk: int, hidden: int = 512, layers: int = 3, text_dim: int = 64
+        self,
+        feat_dim: int,
+        vocab: int,
+        action_dim: int,
+        chunk: int,
+        hidden: int = 512,
+        layers: int = 3,
+        text_dim: int = 64,
+        goal: int = 0,
     ) -> None:
         super().__init__()
         self.chunk, self.action_dim = chunk, action_dim
@@ -45,8 +54,14 @@ class ActorNet(nn.Module):
         for a, b in itertools.pairwise(dims):
             blocks += [nn.Linear(a, b), nn.LayerNorm(b), nn.GELU()]
         self.body = nn.Sequential(*blocks)
-        self.head = nn.Linear(hidden, chunk * action_dim)
+        self.head = nn.Linear(hidden, chunk * action_dim + goal)
 
     def forward(self, feats: torch.Tensor, subgoal_ids: torch.Tensor, task_ids: torch.Tensor) -> torch.Tensor:
+        return self.heads(feats, subgoal_ids, task_ids)[0]
+
+    def heads(self, feats: torch.Tensor, subgoal_ids: torch.Tensor, task_ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(chunk (B, chunk, action_dim), goal (B, goal))."""
         x = torch.cat([feats, self.subgoal(subgoal_ids), self.task(task_ids)], dim=1)
-        return self.head(self.body(x)).view(-1, self.chunk, self.action_dim)
+        y = self.head(self.body(x))
+        n = self.chunk * self.action_dim
+        return y[:, :n].reshape(-1, self.chunk, self.action_dim), y[:, n:]

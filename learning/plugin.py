@@ -27,6 +27,11 @@ class LearnedParams(BaseModel):
     )
     horizon: PositiveInt = Field(16, description="actions per chunk (at most the model's chunk length)")
     threads: PositiveInt = Field(1, description="torch CPU threads for inference")
+    goal_verbs: dict[str, list[Literal["arm", "fingers"]]] | None = Field(
+        None,
+        description="with a hand-goal checkpoint (learner.waypoint): per subgoal verb, what follows the goal (arm, "
+        "fingers); verbs not named act with the predicted chunk; null: every verb, arm and fingers",
+    )
 
     @model_validator(mode="after")
     def _fits_the_requests(self) -> LearnedParams:
@@ -61,7 +66,7 @@ def make_learned(params: LearnedParams, env: Any) -> Any:
     """The learned actor: no privileged state (``needs_world`` is false)."""
     from learning.actor import LearnedActor
 
-    return LearnedActor.load(params.path(), horizon=params.horizon, threads=params.threads, env=env)
+    return LearnedActor.load(params.path(), horizon=params.horizon, threads=params.threads, env=env, goal_verbs=params.goal_verbs)
 
 
 def _trained_on(path: str) -> str | None:

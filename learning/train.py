@@ -121,6 +121,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     """The features actor: request features (relative to the hand) + subgoal text → a chunk (masked L1)."""
     import torch
 
+    from learning.goal import GOAL_DIM
     from learning.lerobot import open_dataset
     from learning.model import ActorNet
     from learning.samples import build_samples, chunk_labels
@@ -144,6 +145,8 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     feats = ((s.feats - f_mean) / f_std).astype(np.float32)
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
+    lookahead = int(learner.get("waypoint") or 0)
+    goals = _goal_labels(ds, s, train_rows, lookahead) if lookahead else None
     torch.manual_seed(seed)
     net = ActorNet(
         feats.shape[1],
@@ -153,6 +156,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         hidden=int(learner["hidden"]),
         layers=int(learner["layers"]),
         text_dim=int(learner["text_dim"]),
+        goal=GOAL_DIM if lookahead else 0,
     )
     config = {
         **base_config("features", learner, ds, data, seed, vocab, train_eps, eval_eps),
@@ -163,6 +167,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         "text_dim": int(learner["text_dim"]),
         "feat_dim": int(feats.shape[1]),
         "train_frames": len(train_rows),
+        "waypoint": lookahead,
     }
     feats_t = torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
@@ -170,10 +175,44 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
         labels, mask = chunk_labels(actions, s.segment_end, rows, H)
         r = torch.from_numpy(rows)
-        return masked_l1(net(feats_t[r], sub_t[r], task_t[r]), labels, mask)
+        chunk, goal = net.heads(feats_t[r], sub_t[r], task_t[r])
+        loss = masked_l1(chunk, labels, mask)
+        if goals is None:
+            return loss
+        return loss + (goal - torch.from_numpy((goals.labels(rows) - goals.mean) / goals.std)).abs().mean()
 
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset"))
+    if goals is not None:
+        norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "waypoint"))
+
+
+@dataclass
+class _Goals:
+    """Hand-goal labels of ``learner.waypoint`` (:mod:`learning.goal`) and their normalization."""
+
+    labels: Callable[[np.ndarray], np.ndarray]
+    mean: np.ndarray
+    std: np.ndarray
+
+
+def _goal_labels(ds: Any, s: Any, train_rows: np.ndarray, lookahead: int) -> _Goals:
+    from learning import features as F
+    from learning import goal as G
+    from learning.lerobot import FEATURE_PREFIX
+
+    try:
+        hand = {k: ds.column(FEATURE_PREFIX + k) for k in (G.PINCH_POS, G.PINCH_RMAT, G.FINGER_POS)}
+    except KeyError as e:
+        raise ConfigError(
+            "learner.waypoint", f"the dataset has no {e} reading to take hand goals from", hint="set learner.waypoint=0"
+        ) from None
+
+    def labels(rows: np.ndarray) -> np.ndarray:
+        return G.goal_labels(hand, s.segment_end, rows, lookahead, F.object_offset(s.feats[rows]))
+
+    sample = labels(train_rows[:: max(1, len(train_rows) // 200_000)])
+    return _Goals(labels, sample.mean(0), np.maximum(sample.std(0), 1e-3))
 
 
 def masked_l1(pred: Any, labels: np.ndarray, mask: np.ndarray) -> Any:

@@ -19,7 +19,7 @@ from engine.types import ActRequest, Subgoal
 from policies import geometry as geo
 from policies.behaviours import CLOSE, GRIP, SQUEEZE, Motion, nudge_away
 from policies.grasping import GAP_PER_CLOSURE, MIN_CLEARANCE, OPEN_GAP
-from policies.kinematics import ArmPlanner, Waypoint
+from policies.kinematics import FINGER_SPEED, ArmPlanner, Waypoint, finger_rates
 from policies.stages import StageTracker
 
 logger = logging.getLogger(__name__)
@@ -27,8 +27,6 @@ logger.addHandler(logging.NullHandler())
 
 #: Velocity target of fingers 2 and 3 while gripping: the servo (gain 10) then pushes with 0.5 of its 1.0.
 PAIR_GRIP = 0.05
-#: Effective finger joint speed (rad/s) under the hand's force-limited servo, and the gain toward a closure.
-FINGER_SPEED, FINGER_GAIN = 1.4, 4.0
 #: Hand turns (rad) tried for a nudge, relative to the object's grasp axis nearest the hand's.
 NUDGE_TURNS = (0.0, np.pi, np.pi / 2, -np.pi / 2)
 
@@ -111,9 +109,4 @@ class ScriptedExpert:
     def _fingers(self, world: Any, closure: Any, horizon: int) -> np.ndarray:
         """Finger velocity commands toward ``closure``, integrated with the fingers' effective speed."""
         lo, hi = self.env.robot_model().finger_range
-        goal, q = lo + np.asarray(closure, dtype=float) * (hi - lo), np.array(world.finger_qpos, dtype=float)
-        out = np.zeros((horizon, len(q)))
-        for k in range(horizon):
-            out[k] = np.clip(FINGER_GAIN * (goal - q), -FINGER_SPEED, FINGER_SPEED)
-            q = q + out[k] * 0.04
-        return out
+        return finger_rates(world.finger_qpos, lo + np.asarray(closure, dtype=float) * (hi - lo), horizon)

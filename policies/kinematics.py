@@ -18,6 +18,8 @@ import numpy as np
 _SPEED_FRACTION = 0.95
 #: Joint accelerations (rad/s^2) the velocity servos reach under their torque limits (large, small joints).
 _ACCEL = np.array([6.0, 6.0, 6.0, 3.5, 3.5, 3.5])
+#: Effective finger joint speed (rad/s) under the hand's force-limited servo, and the gain toward a closure.
+FINGER_SPEED, FINGER_GAIN = 1.4, 4.0
 #: Below this singular value (of the orientation task inside the position task's null space) the
 #: orientation is damped, up to ``_WRIST_DAMPING``: near the wrist singularity the hand gives up a little
 #: orientation instead of spinning the wrist or stalling.
@@ -162,3 +164,14 @@ def _prioritised(jacp: np.ndarray, jacr: np.ndarray, v: np.ndarray, w: np.ndarra
 def _cap(vector: np.ndarray, limit: float) -> np.ndarray:
     norm = float(np.linalg.norm(vector))
     return vector * (limit / norm) if norm > limit else vector
+
+
+def finger_rates(finger_qpos: np.ndarray, goal: np.ndarray, horizon: int, dt: float = 0.04) -> np.ndarray:
+    """(horizon, 3) finger velocity commands toward the joint angles ``goal``, integrated with the fingers' effective speed."""
+    q = np.array(finger_qpos, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    out = np.zeros((horizon, len(q)))
+    for k in range(horizon):
+        out[k] = np.clip(FINGER_GAIN * (goal - q), -FINGER_SPEED, FINGER_SPEED)
+        q = q + out[k] * dt
+    return out

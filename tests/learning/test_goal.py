@@ -1,0 +1,117 @@
+"""The hand goal (``learner.waypoint``): labels stop at the subgoal's end, the controller gets the hand there from
+proprioception alone, and a goal actor trains, loads and runs an episode."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+
+def test_goal_labels_are_the_hand_pose_k_frames_on_and_never_cross_the_subgoal(dataset: Path) -> None:
+    """Position K frames on, relative to the subgoal's object; orientation at the subgoal's end; a half turn about the
+    approach axis is the same goal."""
+    from learning import features as F
+    from learning import goal as G
+    from learning.lerobot import FEATURE_PREFIX, open_dataset
+    from learning.samples import build_samples
+    from learning.train import vocabulary
+
+    ds = open_dataset(dataset)
+    s = build_samples(ds, list(ds.info["embodiedskills"]["state_keys"]), vocabulary(ds))
+    hand = {k: ds.column(FEATURE_PREFIX + k).astype(np.float64) for k in (G.PINCH_POS, G.PINCH_RMAT, G.FINGER_POS)}
+    pos, rmat = hand[G.PINCH_POS], hand[G.PINCH_RMAT]
+    segment = ds.frames.column("subgoal.segment").to_numpy()
+    rows = np.arange(len(pos))
+    anchor = F.object_offset(s.feats).astype(np.float64)
+    assert (np.abs(anchor).sum(1) > 0).mean() > 0.5  # most subgoals name an object the observation reads
+    labels = G.goal_labels(hand, s.segment_end, rows, 16, anchor)
+    then, end = np.minimum(rows + 16, s.segment_end - 1), s.segment_end - 1
+    assert (segment[then] == segment).all() and (segment[end] == segment).all() and (then < rows + 16).any()
+    np.testing.assert_allclose(labels[:, 12:15], hand[G.FINGER_POS][end], atol=1e-6)
+    for t in rows[:: max(1, len(rows) // 50)]:
+        p, r = G.goal_pose(labels[t].astype(np.float64), pos[t], rmat[t].reshape(3, 3), anchor[t])
+        np.testing.assert_allclose(p, pos[then[t]], atol=1e-5)
+        np.testing.assert_allclose(r, rmat[end[t]].reshape(3, 3), atol=1e-4)
+    now, zero = rmat[0].reshape(3, 3), np.zeros((1, 3))
+    ends = np.array([2, 2])
+
+    def two(second: np.ndarray) -> dict[str, np.ndarray]:
+        return {
+            G.PINCH_POS: np.stack([pos[0], pos[0]]),
+            G.PINCH_RMAT: np.stack([now.ravel(), second.ravel()]),
+            G.FINGER_POS: np.zeros((2, 3)),
+        }
+
+    same = G.goal_labels(two(now), ends, np.array([0]), 1, zero)
+    half_turn = G.goal_labels(two(now @ np.diag([-1.0, -1.0, 1.0])), ends, np.array([0]), 1, zero)
+    np.testing.assert_allclose(half_turn, same, atol=1e-6)
+    np.testing.assert_allclose(G.goal_pose(half_turn[0].astype(np.float64), pos[0], now, zero[0])[1], now, atol=1e-5)
+
+
+def test_the_controller_takes_the_hand_to_its_goal_reading_proprioception_only() -> None:
+    from envs import make_env
+    from learning.goal import GoalController
+
+    env = make_env("lift_brick")
+    try:
+        env.reset(3)
+        controller = GoalController(env.robot_model())
+        obs = env.observe().data
+        start = np.asarray(obs["jaco_arm/jaco_hand/pinch_site_pos"], dtype=np.float64)
+        rmat = np.asarray(obs["jaco_arm/jaco_hand/pinch_site_rmat"], dtype=np.float64).reshape(3, 3)
+        x = rmat[:, 0]
+        fingers = np.asarray(obs["jaco_arm/jaco_hand/joints_pos"], dtype=np.float64) + 0.3
+        goal = np.r_[0.06, -0.04, -0.05, rmat[:, 2], np.outer(x, x)[np.triu_indices(3)], fingers]  # 8.8 cm away, same orientation
+        for _ in range(2):
+            obs = env.observe().data
+            chunk = controller.arm_chunk(obs, goal, start - np.asarray(obs["jaco_arm/jaco_hand/pinch_site_pos"]), 16)
+            fingers_chunk = controller.finger_chunk(obs, goal, 16)
+            assert chunk.shape == (16, 6) and fingers_chunk.shape == (16, 3) and np.isfinite(chunk).all()
+            for a, f in zip(chunk, fingers_chunk):
+                env.step(np.r_[a, f])
+        reached = np.asarray(env.observe().data["jaco_arm/jaco_hand/pinch_site_pos"]) - start
+        assert np.linalg.norm(reached - goal[:3]) < 0.01, reached
+        np.testing.assert_allclose(env.observe().data["jaco_arm/jaco_hand/joints_pos"], fingers, atol=0.05)
+    finally:
+        env.close()
+
+
+def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: Path, tiny: dict[str, Any], collect_run: Any) -> None:
+    from engine import ConfigError
+    from learning.actor import LearnedActor
+    from learning.train import train
+
+    metrics = train({**tiny, "steps": 6, "waypoint": 16}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    assert np.isfinite(metrics["eval_loss"])
+    ckpt = tmp_path / "t" / "checkpoint"
+    assert json.loads((ckpt / "config.json").read_text())["waypoint"] == 16
+    with pytest.raises(ConfigError, match="kinematic model"):
+        LearnedActor.load(ckpt)  # no env: nothing to drive the arm with
+    from types import SimpleNamespace
+
+    from engine.types import Subgoal
+    from envs import make_env
+
+    env = make_env("lift_brick")
+    try:
+        calibrated = LearnedActor.load(ckpt, env=env, goal_verbs={"approach": ["arm", "fingers"], "grasp": ["arm"]})
+    finally:
+        env.close()
+    parts = {t: calibrated.goal_parts(SimpleNamespace(subgoal=Subgoal.parse(t))) for t in ("approach brick", "grasp brick", "lift brick")}
+    assert parts == {"approach brick": ("arm", "fingers"), "grasp brick": ("arm",), "lift brick": ()}
+    seen: list[Any] = []
+    original = LearnedActor.act
+
+    def spy(self: Any, request: Any) -> Any:
+        chunk = original(self, request)
+        seen.append((self.goal_parts(request), chunk))
+        return chunk
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(LearnedActor, "act", spy)
+        collect_run(tmp_path / "r", ["task=lift_brick", "run.episodes=1", "seed=100001", "actor=learned", f"actor.checkpoint={ckpt}"])
+    assert seen and all(parts == ("arm", "fingers") and chunk.shape[1] == 9 for parts, chunk in seen)  # null: every verb, both
