@@ -98,20 +98,24 @@ def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: 
 
     env = make_env("lift_brick")
     try:
-        calibrated = LearnedActor.load(ckpt, env=env, goal_verbs={"approach": ["arm", "fingers"], "grasp": ["arm"]})
+        every = LearnedActor.load(ckpt, env=env)  # goal_verbs null: every verb, arm and fingers
     finally:
         env.close()
-    parts = {t: calibrated.goal_parts(SimpleNamespace(subgoal=Subgoal.parse(t))) for t in ("approach brick", "grasp brick", "lift brick")}
-    assert parts == {"approach brick": ("arm", "fingers"), "grasp brick": ("arm",), "lift brick": ()}
+    assert every.goal_parts(SimpleNamespace(subgoal=Subgoal.parse("lift brick"))) == ("arm", "fingers")
     seen: list[Any] = []
     original = LearnedActor.act
 
     def spy(self: Any, request: Any) -> Any:
         chunk = original(self, request)
-        seen.append((self.goal_parts(request), chunk))
+        seen.append((request.subgoal.verb, self.goal_parts(request), chunk))
         return chunk
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(LearnedActor, "act", spy)
-        collect_run(tmp_path / "r", ["task=lift_brick", "run.episodes=1", "seed=100001", "actor=learned", f"actor.checkpoint={ckpt}"])
-    assert seen and all(parts == ("arm", "fingers") and chunk.shape[1] == 9 for parts, chunk in seen)  # null: every verb, both
+        collect_run(
+            tmp_path / "r",
+            ["task=lift_brick", "run.episodes=1", "seed=100001", "actor=learned", f"actor.checkpoint={ckpt}", "calibration=learned_goal"],
+        )
+    want = {"approach": ("arm", "fingers"), "descend": ("arm", "fingers"), "grasp": ("arm",)}
+    assert seen and all(parts == want.get(verb, ()) and chunk.shape == (16, 9) for verb, parts, chunk in seen)
+    assert {verb for verb, _, _ in seen} & set(want)
