@@ -58,8 +58,6 @@ VARIANTS: dict[str, list[str]] = {
     # skip4_tol_wide with 6 chunks per subgoal; with half-length chunks and 8 per subgoal (same steps, verified twice as
     # often); with a spent budget retried from scratch instead of skipped
     "skip6_tol_wide": [SKIP, chunks(6), *TOL_WIDE],
-    # a hand-goal actor (learner.waypoint) in its calibrated loop: skip4_tol_wide and where it follows its goal
-    "goal_cal": ["calibration=learned_goal"],
     "skip8_h8_tol_wide": [SKIP, chunks(8), "actor.horizon=8", *TOL_WIDE],
     "retry4_tol_wide": [chunks(4), *TOL_WIDE],
     # the paper's four-way ablation (§5.5), each a config group; no_subtask takes --task-checkpoint (an actor

@@ -31,8 +31,8 @@ class LearnedActor:
         self.seconds: list[float] = []
         #: With ``waypoint`` (the hand goal, :mod:`learning.goal`), the arm follows the goal through this controller.
         self.controller: Any = None
-        #: Per subgoal verb, what follows the goal (``arm``, ``fingers``); verbs not named act with the chunk. None: all, both.
-        self.goal_verbs: dict[str, tuple[str, ...]] | None = None
+        #: Per subgoal verb, what follows the goal (``arm``, ``fingers``); verbs not named act with the chunk.
+        self.goal_verbs: dict[str, tuple[str, ...]] = {}
 
     @classmethod
     def load(
@@ -73,10 +73,10 @@ class LearnedActor:
                     "waypoint: this actor drives the arm to a hand goal and needs the robot's kinematic model",
                     hint="deploy it on a dm_control env",
                 )
-            from learning.goal import GoalController
+            from learning.goal import GOAL_VERBS, GoalController
 
             actor.controller = GoalController(env.robot_model())
-            actor.goal_verbs = None if goal_verbs is None else {k: tuple(v) for k, v in goal_verbs.items()}
+            actor.goal_verbs = GOAL_VERBS if goal_verbs is None else {k: tuple(v) for k, v in goal_verbs.items()}
         return actor
 
     def available(self) -> bool:
@@ -108,12 +108,9 @@ class LearnedActor:
 
     def goal_parts(self, request: Any) -> tuple[str, ...]:
         """What follows the hand goal on this request: ``arm``, ``fingers``, both or neither (no goal head)."""
-        if self.controller is None:
+        if self.controller is None or request.subgoal is None:
             return ()
-        if self.goal_verbs is None:
-            return ("arm", "fingers")
-        verb = request.subgoal.verb if request.subgoal is not None else None
-        return tuple(self.goal_verbs.get(verb, ()))
+        return tuple(self.goal_verbs.get(request.subgoal.verb, ()))
 
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""

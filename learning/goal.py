@@ -15,7 +15,7 @@ Label of a frame, never past the last frame of the frame's subgoal segment:
   closing axis now;
 - the finger angles at the segment's end (the pre-shape an approach ends in), which the fingers are driven to
   as the expert drives them (:func:`policies.kinematics.finger_rates`). A squeeze is no angle to reach, so where
-  the fingers grip the actor keeps the chunk's finger commands (``actor.goal_verbs`` says where).
+  the fingers grip the actor keeps the chunk's finger commands (``actor.goal_verbs``, :data:`GOAL_VERBS`).
 
 The controller is :class:`policies.kinematics.ArmPlanner` on the robot's own kinematic model
 (``env.robot_model()``: what a real arm's URDF gives), started from the request's proprioception (joint
@@ -32,6 +32,11 @@ import numpy as np
 
 #: Numbers of a goal: position difference (3), approach axis (3), the closing axis's outer product (6), fingers (3).
 GOAL_DIM = 15
+#: Where the actor follows its goal (``actor.goal_verbs``, null: this): the arm on approach, descend and grasp, the
+#: fingers (to the pre-shape) on approach and descend; every other verb, and a grasp's squeeze, act with the chunk.
+#: Chosen on place_brick's training-side seeds 6000–6049 (benchmarks/results/learning_features_goal_P.md): arm and
+#: fingers on every verb 0/50 (a grip is no angle to reach: the brick drops), the arm on every verb 27/50, this 39/50.
+GOAL_VERBS: dict[str, tuple[str, ...]] = {"approach": ("arm", "fingers"), "descend": ("arm", "fingers"), "grasp": ("arm",)}
 PINCH_POS, PINCH_RMAT = "jaco_arm/jaco_hand/pinch_site_pos", "jaco_arm/jaco_hand/pinch_site_rmat"
 ARM_POS, ARM_VEL, FINGER_POS = "jaco_arm/joints_pos", "jaco_arm/joints_vel", "jaco_arm/jaco_hand/joints_pos"
 _UPPER = np.triu_indices(3)

@@ -30,7 +30,7 @@ class LearnedParams(BaseModel):
     goal_verbs: dict[str, list[Literal["arm", "fingers"]]] | None = Field(
         None,
         description="with a hand-goal checkpoint (learner.waypoint): per subgoal verb, what follows the goal (arm, "
-        "fingers); verbs not named act with the predicted chunk; null: every verb, arm and fingers",
+        "fingers); verbs not named act with the predicted chunk; null: learning.goal.GOAL_VERBS; {}: never",
     )
 
     @model_validator(mode="after")

@@ -8,4 +8,4 @@ task_checkpoint: null  # the w/o Subtask actor: one trained with learner.conditi
 conditioning: ${oc.select:loop.skills.execute_chunk.params.conditioning,subgoal}
 horizon: 16
 threads: 1
-goal_verbs: null     # a hand-goal actor (learner.waypoint): {verb: [arm, fingers]} that follow the goal; null: all verbs, both
+goal_verbs: null     # a hand-goal actor (learner.waypoint): {verb: [arm, fingers]} that follow the goal; null: learning/goal.py's GOAL_VERBS

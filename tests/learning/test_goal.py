@@ -98,10 +98,10 @@ def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: 
 
     env = make_env("lift_brick")
     try:
-        every = LearnedActor.load(ckpt, env=env)  # goal_verbs null: every verb, arm and fingers
+        never = LearnedActor.load(ckpt, env=env, goal_verbs={})  # {}: the chunk everywhere
     finally:
         env.close()
-    assert every.goal_parts(SimpleNamespace(subgoal=Subgoal.parse("lift brick"))) == ("arm", "fingers")
+    assert never.goal_parts(SimpleNamespace(subgoal=Subgoal.parse("approach brick"))) == ()
     seen: list[Any] = []
     original = LearnedActor.act
 
@@ -112,10 +112,7 @@ def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: 
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(LearnedActor, "act", spy)
-        collect_run(
-            tmp_path / "r",
-            ["task=lift_brick", "run.episodes=1", "seed=100001", "actor=learned", f"actor.checkpoint={ckpt}", "calibration=learned_goal"],
-        )
-    want = {"approach": ("arm", "fingers"), "descend": ("arm", "fingers"), "grasp": ("arm",)}
+        collect_run(tmp_path / "r", ["task=lift_brick", "run.episodes=1", "seed=100001", "actor=learned", f"actor.checkpoint={ckpt}"])
+    want = {"approach": ("arm", "fingers"), "descend": ("arm", "fingers"), "grasp": ("arm",)}  # actor.goal_verbs null
     assert seen and all(parts == want.get(verb, ()) and chunk.shape == (16, 9) for verb, parts, chunk in seen)
     assert {verb for verb, _, _ in seen} & set(want)
