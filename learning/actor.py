@@ -67,6 +67,14 @@ class LearnedActor:
         norm = load_weights(net, tensors, Path(path))
         actor = cls(net, config, norm, horizon)
         if config.get("waypoint"):
+            from learning.goal import VERSION
+
+            if config.get("goal_version") != VERSION:
+                raise ConfigError(
+                    str(Path(path) / ck.CONFIG),
+                    f"goal_version: {config.get('goal_version')!r}, this code reads hand goals of version {VERSION}",
+                    hint="retrain with esk train learner.waypoint=… (or deploy it with the commit that trained it)",
+                )
             if env is None or not hasattr(env, "robot_model"):
                 raise ConfigError(
                     str(Path(path) / ck.CONFIG),
@@ -123,10 +131,10 @@ class LearnedActor:
         actions = to_chunk(chunk[0].numpy(), self.norm, request, self.horizon)
         parts = self.goal_parts(request)
         if parts:
-            from learning.features import object_offset
+            from learning.features import anchor_offset
 
             goal_now = goal[0].numpy() * self.norm["g_std"] + self.norm["g_mean"]
-            anchor = object_offset(x * self.norm["f_std"] + self.norm["f_mean"])[0]
+            anchor = anchor_offset(x * self.norm["f_std"] + self.norm["f_mean"])[0]
             if "arm" in parts:
                 actions[:, :6] = self.controller.arm_chunk(request.observation, goal_now, anchor, len(actions))
             if "fingers" in parts:

@@ -133,11 +133,13 @@ def encode(
     return np.concatenate([state, o, t, extra], axis=1).astype(np.float32)
 
 
-def object_offset(feats: np.ndarray) -> np.ndarray:
-    """(N, 3) the subgoal object's position relative to the pinch site, read back from feature rows (zeros where
-    the subgoal has no object or the observation lacks it)."""
-    o = feats[:, feats.shape[1] - 2 * SLOT - EXTRA :][:, :SLOT]
-    return o[:, 0:3] * o[:, 14:15]
+def anchor_offset(feats: np.ndarray) -> np.ndarray:
+    """(N, 3) where the subgoal is about, relative to the pinch site, read back from feature rows: its target where it
+    names one (``carry brick to pedestal``: the pedestal), else its object, else zeros."""
+    base = feats.shape[1] - 2 * SLOT - EXTRA
+    o, t = feats[:, base : base + SLOT], feats[:, base + SLOT : base + 2 * SLOT]
+    has_target = t[:, 14:15] > 0
+    return np.where(has_target, t[:, 0:3], o[:, 0:3] * o[:, 14:15])
 
 
 def feature_dim(state_dim: int) -> int:

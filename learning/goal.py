@@ -3,10 +3,10 @@ resolved-rate controller drives the arm there (and the fingers to their angles, 
 
 Label of a frame, never past the last frame of the frame's subgoal segment:
 
-- the pinch position K frames later in the demonstration, relative to the subgoal's object now (to the hand
-  where the subgoal names none): ``descend brick`` ends 2 mm over the brick in nearly every demonstration, a
-  constant offset, where relative to the hand it is a difference of two numbers the network must get to the
-  millimetre;
+- the pinch position K frames later in the demonstration, relative to where the subgoal is about now (its
+  target where it names one, else its object, else the hand: :func:`learning.features.anchor_offset`):
+  ``descend brick`` ends 2 mm over the brick in nearly every demonstration, a constant offset, where relative to
+  the hand it is a difference of two numbers the network must get to the millimetre;
 - the pinch orientation at the segment's end (where the subgoal leaves the hand, which the controller turns to
   faster than the expert's wrist): its approach axis (z) and its closing axis (x) up to sign, as the six entries
   of ``x xᵀ``. A three-finger grasp turned half a turn about its approach axis is the same grasp, and the
@@ -30,13 +30,21 @@ from typing import Any
 
 import numpy as np
 
+#: The goal's label as this module writes it (``goal_version`` in a checkpoint's config): a checkpoint of another
+#: version would be read with the wrong anchor, so it is refused.
+VERSION = 2
 #: Numbers of a goal: position difference (3), approach axis (3), the closing axis's outer product (6), fingers (3).
 GOAL_DIM = 15
-#: Where the actor follows its goal (``actor.goal_verbs``, null: this): the arm on approach, descend and grasp, the
-#: fingers (to the pre-shape) on approach and descend; every other verb, and a grasp's squeeze, act with the chunk.
-#: Chosen on place_brick's training-side seeds 6000–6049 (benchmarks/results/learning_features_goal_P.md): arm and
-#: fingers on every verb 0/50 (a grip is no angle to reach: the brick drops), the arm on every verb 27/50, this 39/50.
-GOAL_VERBS: dict[str, tuple[str, ...]] = {"approach": ("arm", "fingers"), "descend": ("arm", "fingers"), "grasp": ("arm",)}
+#: Where the actor follows its goal (``actor.goal_verbs``, null: this): the arm on the verbs that take the hand to a
+#: pose (approach, descend, grasp, lift, carry, lower), the fingers to the pre-shape on approach and descend; every
+#: other verb, and the fingers of a grip, act with the chunk. Chosen on place_brick's training-side seeds 6000–6049
+#: (benchmarks/results/learning_features_goal_P.md): arm and fingers on every verb 0/50 (a grip is a squeeze, not an
+#: angle to reach: the brick drops), the arm on approach, descend and grasp 38/50, this 41/50.
+GOAL_VERBS: dict[str, tuple[str, ...]] = {
+    "approach": ("arm", "fingers"),
+    "descend": ("arm", "fingers"),
+    **{verb: ("arm",) for verb in ("grasp", "lift", "carry", "lower")},
+}
 PINCH_POS, PINCH_RMAT = "jaco_arm/jaco_hand/pinch_site_pos", "jaco_arm/jaco_hand/pinch_site_rmat"
 ARM_POS, ARM_VEL, FINGER_POS = "jaco_arm/joints_pos", "jaco_arm/joints_vel", "jaco_arm/jaco_hand/joints_pos"
 _UPPER = np.triu_indices(3)
@@ -47,7 +55,7 @@ def goal_labels(
 ) -> np.ndarray:
     """(B, 15) hand goals of ``rows`` from the frames' ``hand`` readings (:data:`PINCH_POS`, :data:`PINCH_RMAT`,
     :data:`FINGER_POS` columns): the position ``lookahead`` frames on (clamped to the row's segment) relative to
-    ``anchor`` (B, 3: the subgoal object's offset from the pinch now, :func:`learning.features.object_offset`); the
+    ``anchor`` (B, 3: the offset from the pinch now of where the subgoal is about, :func:`learning.features.anchor_offset`); the
     orientation and the fingers at the segment's end."""
     pinch_pos, pinch_rmat = hand[PINCH_POS], hand[PINCH_RMAT]
     end = segment_end[rows] - 1

@@ -122,6 +122,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     import torch
 
     from learning.goal import GOAL_DIM
+    from learning.goal import VERSION as GOAL_VERSION
     from learning.lerobot import open_dataset
     from learning.model import ActorNet
     from learning.samples import build_samples, chunk_labels
@@ -168,6 +169,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         "feat_dim": int(feats.shape[1]),
         "train_frames": len(train_rows),
         "waypoint": lookahead,
+        **({"goal_version": GOAL_VERSION} if lookahead else {}),
     }
     feats_t = torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
@@ -209,7 +211,7 @@ def _goal_labels(ds: Any, s: Any, train_rows: np.ndarray, lookahead: int) -> _Go
         ) from None
 
     def labels(rows: np.ndarray) -> np.ndarray:
-        return G.goal_labels(hand, s.segment_end, rows, lookahead, F.object_offset(s.feats[rows]))
+        return G.goal_labels(hand, s.segment_end, rows, lookahead, F.anchor_offset(s.feats[rows]))
 
     sample = labels(train_rows[:: max(1, len(train_rows) // 200_000)])
     return _Goals(labels, sample.mean(0), np.maximum(sample.std(0), 1e-3))

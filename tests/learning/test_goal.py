@@ -4,6 +4,7 @@ proprioception alone, and a goal actor trains, loads and runs an episode."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ def test_goal_labels_are_the_hand_pose_k_frames_on_and_never_cross_the_subgoal(d
     pos, rmat = hand[G.PINCH_POS], hand[G.PINCH_RMAT]
     segment = ds.frames.column("subgoal.segment").to_numpy()
     rows = np.arange(len(pos))
-    anchor = F.object_offset(s.feats).astype(np.float64)
+    anchor = F.anchor_offset(s.feats).astype(np.float64)
     assert (np.abs(anchor).sum(1) > 0).mean() > 0.5  # most subgoals name an object the observation reads
     labels = G.goal_labels(hand, s.segment_end, rows, 16, anchor)
     then, end = np.minimum(rows + 16, s.segment_end - 1), s.segment_end - 1
@@ -83,6 +84,7 @@ def test_the_controller_takes_the_hand_to_its_goal_reading_proprioception_only()
 def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: Path, tiny: dict[str, Any], collect_run: Any) -> None:
     from engine import ConfigError
     from learning.actor import LearnedActor
+    from learning.goal import GOAL_VERBS, VERSION
     from learning.train import train
 
     metrics = train({**tiny, "steps": 6, "waypoint": 16}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
@@ -91,6 +93,13 @@ def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: 
     assert json.loads((ckpt / "config.json").read_text())["waypoint"] == 16
     with pytest.raises(ConfigError, match="kinematic model"):
         LearnedActor.load(ckpt)  # no env: nothing to drive the arm with
+    config = json.loads((ckpt / "config.json").read_text())
+    assert config["goal_version"] == VERSION
+    older = tmp_path / "older"
+    shutil.copytree(ckpt, older)
+    (older / "config.json").write_text(json.dumps({**config, "goal_version": 1}))
+    with pytest.raises(ConfigError, match="goal_version: 1, this code reads hand goals of version"):
+        LearnedActor.load(older)  # its goals were labelled with another anchor: refused, not misread
     from types import SimpleNamespace
 
     from engine.types import Subgoal
@@ -113,6 +122,6 @@ def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(LearnedActor, "act", spy)
         collect_run(tmp_path / "r", ["task=lift_brick", "run.episodes=1", "seed=100001", "actor=learned", f"actor.checkpoint={ckpt}"])
-    want = {"approach": ("arm", "fingers"), "descend": ("arm", "fingers"), "grasp": ("arm",)}  # actor.goal_verbs null
+    want = GOAL_VERBS  # actor.goal_verbs null
     assert seen and all(parts == want.get(verb, ()) and chunk.shape == (16, 9) for verb, parts, chunk in seen)
     assert {verb for verb, _, _ in seen} & set(want)
