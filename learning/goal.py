@@ -82,7 +82,7 @@ def goal_pose(goal: np.ndarray, pinch_pos: np.ndarray, pinch_rmat: np.ndarray, a
 
 
 class GoalController:
-    """Arm joint-rate commands that take the pinch site to a goal pose, from proprioception only."""
+    """Arm joint-rate and finger commands that take the hand to a goal, from proprioception only."""
 
     def __init__(self, robot: Any) -> None:
         from policies.kinematics import ArmPlanner

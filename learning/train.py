@@ -118,7 +118,8 @@ def base_config(
 
 
 def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
-    """The features actor: request features (relative to the hand) + subgoal text → a chunk (masked L1)."""
+    """The features actor: request features (relative to the hand) + subgoal text → a chunk (masked L1), and with
+    ``learner.waypoint`` a hand goal (L1 on normalized numbers, :mod:`learning.goal`)."""
     import torch
 
     from learning.goal import GOAL_DIM
@@ -168,8 +169,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         "text_dim": int(learner["text_dim"]),
         "feat_dim": int(feats.shape[1]),
         "train_frames": len(train_rows),
-        "waypoint": lookahead,
-        **({"goal_version": GOAL_VERSION} if lookahead else {}),
+        **({"waypoint": lookahead, "goal_version": GOAL_VERSION} if lookahead else {}),  # absent: no goal (older runs resume)
     }
     feats_t = torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
