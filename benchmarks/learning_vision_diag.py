@@ -58,7 +58,7 @@ def main() -> None:
 
     def spy(request: Any) -> Any:
         if hasattr(actor, "perception"):  # learner=vision_policy: its perception's estimate
-            pos, yaw, _ = actor.estimate(request)
+            pos, yaw, _, _ = actor.estimate(request)
             est = V.aux_targets(pos, yaw)[0]
         else:
             images, x, sub, task = actor.inputs(request)

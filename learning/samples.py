@@ -75,6 +75,7 @@ def build_samples(
     vocab: F.Vocab,
     conditioning: str = "subgoal",
     object_readings: dict[str, np.ndarray] | None = None,
+    target_readings: dict[str, np.ndarray] | None = None,
 ) -> Samples:
     """Features for every frame, computed in groups of frames that share (task, plan, subgoal).
 
@@ -83,7 +84,8 @@ def build_samples(
     gives an actor).
 
     ``object_readings`` (``position`` (N, 3), ``orientation`` (N, 4), one row per frame) fill the subgoal object's
-    slot where the observations have none: the vision policy's estimates from pixels (:mod:`learning.vision_policy`).
+    slot where the observations have none: the vision policy's estimates from pixels (:mod:`learning.vision_policy`);
+    ``target_readings`` likewise the subgoal target's slot.
     """
     req = request_rows(ds)
     if conditioning == "task":
@@ -103,6 +105,8 @@ def build_samples(
         obj, target = F.task_roles(json.loads(plan)) if conditioning == "task" else F.roles(subgoal, json.loads(plan), index)
         if object_readings is not None and obj is not None:
             obs.update({f"{obj}/{k}": v[r] for k, v in object_readings.items()})
+        if target_readings is not None and target is not None:
+            obs.update({f"{target}/{k}": v[r] for k, v in target_readings.items()})
         feats[r] = F.encode(obs, state_keys, obj, target, req["subgoal_index"][r], req["chunks_on_subgoal"][r])
     subgoal_ids = np.stack([vocab.ids(s, 8) for s in req["subgoal"]]) if n else np.zeros((0, 8), np.int64)
     task_ids = np.stack([vocab.ids(t, 8) for t in req["task"]]) if n else np.zeros((0, 8), np.int64)

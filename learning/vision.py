@@ -5,7 +5,8 @@ Inputs of one sample = camera image(s) cropped to the workspace, proprioception 
 index and chunks spent, task name. Never an object or region pose: :func:`check_inputs` refuses an observation
 that holds anything besides the proprioception and cameras the actor was trained on.
 
-The auxiliary targets (:func:`aux_targets`) are the true pose of the subgoal's object, read from the ``privileged.*`` columns a vision collection records: training targets only.
+The auxiliary targets (:func:`aux_targets`) are the true pose of the subgoal's object, and optionally its target's
+position, read from the ``privileged.*`` columns a vision collection records: training targets only.
 """
 
 from __future__ import annotations
@@ -15,6 +16,11 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from engine import ConfigError
+
+#: Auxiliary outputs: the object's position (3, metres, world frame), sin/cos of 2· and 4· its grasp-axis yaw; with
+#: ``learner.target``, TARGET_DIM more: the position of the subgoal's target (``carry red_box to green_zone``: the zone).
+AUX_DIM = 7
+TARGET_DIM = 3
 
 
 def crop(frames: np.ndarray, box: Sequence[int], margin: int = 0) -> np.ndarray:

@@ -66,6 +66,7 @@ def vision_net(config: dict[str, Any]) -> Any:
     from learning.vision_model import VisionActorNet
 
     dims = {k: int(config[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
+    dims["aux_dim"] = int(config.get("aux_dim", V.AUX_DIM))  # checkpoints from before `learner.target` estimate the object only
     return VisionActorNet(len(config["cameras"]), config["feat_dim"], len(config["vocab"]), config["action_dim"], config["chunk"], **dims)
 
 

@@ -3,7 +3,7 @@
 camera image (96×96 crop) → a strided conv, then three 3×3 convs (~19×19 maps; FiLM-modulated by the subgoal's words, so "red box" and "blue box"
 attend to different pixels) → spatial-softmax keypoints → with proprioception and the text embedding, an MLP
 that emits an action chunk. A second head reads the keypoints alone and predicts the pose of the subgoal's object
-(world position and grasp-axis yaw): an *auxiliary training target* (true poses recorded at collection) that
+(world position and grasp-axis yaw), and optionally its target's position: an *auxiliary training target* (true poses recorded at collection) that
 shapes the keypoints; its estimate is also fed to the action head. No pose is ever an input.
 """
 
@@ -13,9 +13,7 @@ import torch
 from torch import nn
 
 from learning.model import TextBag
-
-#: Auxiliary outputs: the object's position (3, metres, world frame), sin/cos of 2· and 4· its grasp-axis yaw.
-AUX_DIM = 7
+from learning.vision import AUX_DIM
 
 
 class FiLMConv(nn.Module):
@@ -47,7 +45,7 @@ class SpatialSoftmax(nn.Module):
 
 
 class VisionActorNet(nn.Module):
-    """(images (B, C·3, H, W) uint8, proprioception, subgoal ids, task ids) → (chunk (B, H, D), aux (B, AUX_DIM))."""
+    """(images (B, C·3, H, W) uint8, proprioception, subgoal ids, task ids) → (chunk (B, H, D), aux (B, aux_dim))."""
 
     def __init__(
         self,
@@ -60,6 +58,7 @@ class VisionActorNet(nn.Module):
         keypoints: int = 32,
         hidden: int = 512,
         text_dim: int = 64,
+        aux_dim: int = AUX_DIM,
     ) -> None:
         super().__init__()
         self.chunk, self.action_dim = chunk, action_dim
@@ -71,9 +70,9 @@ class VisionActorNet(nn.Module):
         self.to_keypoints = nn.Conv2d(c, keypoints, 1)
         self.keypoints = SpatialSoftmax()
         body_in = 2 * keypoints + state_dim + text_dim + text_dim // 2
-        self.aux = nn.Sequential(nn.Linear(2 * keypoints, hidden // 2), nn.GELU(), nn.Linear(hidden // 2, AUX_DIM))
+        self.aux = nn.Sequential(nn.Linear(2 * keypoints, hidden // 2), nn.GELU(), nn.Linear(hidden // 2, aux_dim))
         self.body = nn.Sequential(
-            nn.Linear(body_in + AUX_DIM, hidden),
+            nn.Linear(body_in + aux_dim, hidden),
             nn.LayerNorm(hidden),
             nn.GELU(),
             nn.Linear(hidden, hidden),

@@ -3,9 +3,11 @@
 Two stages, each trained on what it is given when deployed:
 
 1. *perception*: a ``learner=vision_actor`` checkpoint. Its auxiliary head estimates the subgoal object's pose (world
-   position, grasp-axis yaw) from the camera image alone, its feature maps FiLM-conditioned on the subgoal's words.
+   position, grasp-axis yaw) from the camera image alone, its feature maps FiLM-conditioned on the subgoal's words;
+   trained with ``learner.target``, also the position of the subgoal's target (a zone, the box to stack on).
 2. *policy*: the features actor's network (:class:`learning.model.ActorNet`) over :func:`learning.features.encode` of
-   the proprioception with that estimate in the object's slot (no velocity: one frame shows none). It is trained on
+   the proprioception with that estimate in the object's slot, and the target's in the target slot (as a body with
+   yaw 0, whether it is a body or a region: its extent is not estimated; no velocity: one frame shows none). It is trained on
    the frozen perception's estimates of the training frames, with noise added (``learner.pose_noise``,
    ``learner.yaw_noise``; a share ``learner.outlier_fraction`` of the rows gets ``learner.outlier_noise``) so that
    it tolerates the larger errors of frames it has not seen: in closed loop, a lifted brick leaves the views the
@@ -43,6 +45,7 @@ class Perception:
         self.state_keys = list(config["state_keys"])
         self.cameras = list(config["cameras"])
         self.crop = [int(v) for v in config["crop"]]
+        self.target = int(config.get("aux_dim", V.AUX_DIM)) > V.AUX_DIM  # it also estimates the subgoal's target position
 
     @classmethod
     def from_tensors(cls, tensors: dict[str, Any], config: dict[str, Any], where: Path) -> Perception:
@@ -72,8 +75,9 @@ class Perception:
         tasks: list[str],
         subgoal_index: np.ndarray,
         chunks: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(position (N, 3), yaw (N,)) of each frame's subgoal object from its cropped images (N, 3·cameras, h, w)."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(position (N, 3), yaw (N,)) of each frame's subgoal object from its cropped images (N, 3·cameras, h, w),
+        and its target's position (N, 3) where the perception estimates one (else None)."""
         import torch
 
         x = F.encode(state, self.state_keys, None, None, subgoal_index, chunks)
@@ -82,8 +86,9 @@ class Perception:
         task = np.stack([self.vocab.ids(t, 8) for t in tasks])
         with torch.no_grad():
             _, aux = self.net(torch.from_numpy(images), torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
-        est = aux.numpy() * self.norm["x_std"] + self.norm["x_mean"]
-        return est[:, :3].astype(np.float64), np.arctan2(est[:, 3], est[:, 4]) / 2.0
+        est = (aux.numpy() * self.norm["x_std"] + self.norm["x_mean"]).astype(np.float64)
+        target = est[:, V.AUX_DIM : V.AUX_DIM + 3] if self.target else None
+        return est[:, :3], np.arctan2(est[:, 3], est[:, 4]) / 2.0, target
 
 
 def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
@@ -94,13 +99,14 @@ def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
     return {"position": np.asarray(position, dtype=np.float64).reshape(-1, 3), "orientation": quat}
 
 
-def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log: Any) -> tuple[np.ndarray, np.ndarray]:
-    """The perception's estimates for every frame of ``episodes`` (zeros elsewhere), one episode decoded at a time."""
+def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The perception's estimates (object position, yaw, target position) for every frame of ``episodes`` (zeros
+    elsewhere, and for the target where the perception estimates none), one episode decoded at a time."""
     from learning.samples import request_rows
     from learning.vision_train import episode_images
 
     n = ds.frames.num_rows
-    pos, yaw = np.zeros((n, 3)), np.zeros(n)
+    pos, yaw, tpos = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
     req = request_rows(ds)
     state = {k: ds.column(FEATURE_PREFIX + k) for k in perception.state_keys}
     ep = ds.episodes.to_pydict()
@@ -111,7 +117,7 @@ def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log:
         images = episode_images(ds, cams, e, perception.crop, 0)
         for a in range(lo, hi, 256):
             b = min(a + 256, hi)
-            pos[a:b], yaw[a:b] = perception.estimate(
+            pos[a:b], yaw[a:b], t = perception.estimate(
                 images[a - lo : b - lo],
                 {k: v[a:b] for k, v in state.items()},
                 req["subgoal"][a:b],
@@ -119,9 +125,11 @@ def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log:
                 req["subgoal_index"][a:b],
                 req["chunks_on_subgoal"][a:b],
             )
+            if t is not None:
+                tpos[a:b] = t
         if (i + 1) % 50 == 0:
             log(f"perception: {i + 1}/{len(episodes)} episodes estimated ({time.perf_counter() - t0:.0f}s)")
-    return pos, yaw
+    return pos, yaw, tpos
 
 
 def check_dataset(ds: Any, perception: Perception, where: str) -> None:
@@ -156,8 +164,9 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     vocab = vocabulary(ds)
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     t0 = time.perf_counter()
-    pos, yaw = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log)
-    truth, seen = aux_of(ds)
+    pos, yaw, tpos = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log)
+    truth, found = aux_of(ds)
+    seen = found[:, 0]
     unseen = np.intersect1d(perception.config.get("eval_episodes", []), np.concatenate([train_eps, eval_eps]))  # the perception's held-out
     rows = np.flatnonzero(np.isin(ds.frames.column("episode_index").to_numpy(), unseen))
     rows = rows[seen[rows] > 0]
@@ -171,13 +180,15 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     feats_by_copy = []
     s = None
     for c in range(copies):  # copy 0 is the estimate itself; the others add noise, some of it large (outliers)
-        p, y = pos.copy(), yaw.copy()
+        p, y, t = pos.copy(), yaw.copy(), tpos.copy()
         if c:
             far = rng.random(len(p)) < float(learner["outlier_fraction"])
             sigma = np.where(far, float(learner["outlier_noise"]), float(learner["pose_noise"]))[:, None]
             p += rng.normal(0.0, 1.0, p.shape) * sigma
             y += rng.normal(0.0, float(learner["yaw_noise"]), y.shape) * np.where(far, 4.0, 1.0)
-        s = build_samples(ds, state_keys, vocab, object_readings=readings(p, y))
+            t += rng.normal(0.0, 1.0, t.shape) * sigma
+        target = readings(t, np.zeros(len(t))) if perception.target else None
+        s = build_samples(ds, state_keys, vocab, object_readings=readings(p, y), target_readings=target)
         feats_by_copy.append(s.feats)
     assert s is not None
     train_rows = s.rows(train_eps)
@@ -238,7 +249,8 @@ class VisionPolicyActor(LearnedActor):
         return cls(net, config, load_weights(net, tensors, where), horizon, perception)
 
     def estimate(self, request: Any) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """(position (1, 3), yaw (1,)) the perception sees for the subgoal's object, and the request's proprioception."""
+        """(position (1, 3), yaw (1,)) the perception sees for the subgoal's object, its target's position (1, 3) or
+        None, and the request's proprioception."""
         obs = request.observation
         V.check_inputs(obs, self.state_keys, self.cameras, "actor.checkpoint")
         p = self.perception
@@ -247,21 +259,23 @@ class VisionPolicyActor(LearnedActor):
         state = {k: np.asarray(obs[k])[None] for k in set(self.state_keys) | set(p.state_keys)}
         index, chunks = np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal])
         try:
-            pos, yaw = p.estimate(images, state, [text], [request.task], index, chunks)
+            pos, yaw, tpos = p.estimate(images, state, [text], [request.task], index, chunks)
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
-        return pos, yaw, state
+        return pos, yaw, tpos, state
 
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
         import torch
 
         t0 = time.perf_counter()
-        pos, yaw, seen = self.estimate(request)
+        pos, yaw, tpos, seen = self.estimate(request)
         text = request.subgoal.text if request.subgoal is not None else request.instruction
         obj, target = F.roles(text if request.subgoal is not None else None, [s.text for s in request.plan], request.subgoal_index)
         if obj is not None:
             seen.update({f"{obj}/{k}": v for k, v in readings(pos, yaw).items()})
+        if target is not None and tpos is not None:
+            seen.update({f"{target}/{k}": v for k, v in readings(tpos, np.zeros(1)).items()})
         try:
             x = F.encode(seen, self.state_keys, obj, target, np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal]))
         except KeyError as e:

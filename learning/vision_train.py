@@ -4,8 +4,8 @@ A sample is a frame's request as the deployed actor gets it: the camera image (d
 cropped to ``learner.crop``), proprioception, subgoal text, its index and chunks spent, task name. The dataset
 must hold no object pose among its observations (collect with ``env.vision=true``: ``prop_features`` is then
 off). Loss: masked L1 on the action chunk (labels cut at the subgoal boundary) plus ``learner.aux_weight``
-times an L1 on the subgoal object's pose (predicted from the keypoints alone), whose targets are the ``privileged.*`` columns
-(training targets only; the network never reads a pose).
+times an L1 on the subgoal object's pose (predicted from the keypoints alone) and, with ``learner.target``, on its
+target's position, whose targets are the ``privileged.*`` columns (training targets only; the network never reads a pose).
 """
 
 from __future__ import annotations
@@ -77,9 +77,13 @@ def decode_images(ds: LeRobotDataset, cameras: list[str], episodes: np.ndarray, 
 
 
 def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
-    """Auxiliary targets (N, 7) of the subgoal's object and a mask (N,): 0 where no true pose was recorded."""
+    """Auxiliary targets (N, AUX_DIM + TARGET_DIM) and their masks (N, 2), 0 where no true pose was recorded.
+
+    Columns: the subgoal object's pose (:func:`learning.vision.aux_targets`), then its target's position; mask
+    column 0 is the object's, 1 the target's (a subgoal such as ``lift brick`` names none).
+    """
     n = ds.frames.num_rows
-    aux, mask = np.zeros((n, 7), np.float32), np.zeros(n, np.float32)
+    aux, mask = np.zeros((n, V.AUX_DIM + V.TARGET_DIM), np.float32), np.zeros((n, 2), np.float32)
     subgoals = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
     plans = ds.frames.column("request.plan").to_pylist()
     index = ds.frames.column("request.subgoal_index").to_numpy()
@@ -87,19 +91,33 @@ def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
     for i, key in enumerate(zip(plans, subgoals, index.tolist())):
         groups.setdefault(key, []).append(i)
     cache: dict[str, np.ndarray] = {}
+
+    def column(key: str) -> np.ndarray | None:
+        if key not in ds.info["features"]:
+            return None
+        if key not in cache:
+            cache[key] = ds.column(key)
+        return cache[key]
+
     for (plan, subgoal, idx), rows in groups.items():
-        obj, _ = F.roles(subgoal, json.loads(plan), idx)
-        pos_key, yaw_key = f"{PRIVILEGED_PREFIX}{obj}/position", f"{PRIVILEGED_PREFIX}{obj}/yaw"
-        if obj is None or pos_key not in ds.info["features"]:
-            continue
-        for k in (pos_key, yaw_key):
-            if k not in cache:
-                cache[k] = ds.column(k)
         r = np.asarray(rows)
-        ok = ~np.isnan(cache[pos_key][r]).any(1)
-        aux[r[ok]] = V.aux_targets(cache[pos_key][r[ok]], cache[yaw_key][r[ok]])
-        mask[r[ok]] = 1.0
+        obj, target = F.roles(subgoal, json.loads(plan), idx)
+        pos, yaw = column(f"{PRIVILEGED_PREFIX}{obj}/position"), column(f"{PRIVILEGED_PREFIX}{obj}/yaw")
+        if obj is not None and pos is not None and yaw is not None:
+            ok = r[~np.isnan(pos[r]).any(1)]
+            aux[ok, : V.AUX_DIM] = V.aux_targets(pos[ok], yaw[ok])
+            mask[ok, 0] = 1.0
+        tpos = column(f"{PRIVILEGED_PREFIX}{target}/position")
+        if target is not None and tpos is not None:
+            ok = r[~np.isnan(tpos[r]).any(1)]
+            aux[ok, V.AUX_DIM :] = tpos[ok]
+            mask[ok, 1] = 1.0
     return aux, mask
+
+
+def aux_mask(mask: np.ndarray, aux_dim: int) -> np.ndarray:
+    """Per-output masks (N, aux_dim) from :func:`aux_of`'s (N, 2): the object's for its 7 outputs, the target's for the rest."""
+    return np.concatenate([np.repeat(mask[:, :1], V.AUX_DIM, 1), np.repeat(mask[:, 1:], aux_dim - V.AUX_DIM, 1)], axis=1)
 
 
 def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
@@ -122,22 +140,26 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     s = build_samples(ds, state_keys, vocab)  # no pose columns: the entity slots stay empty
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     images = decode_images(ds, cameras, np.concatenate([train_eps, eval_eps]), box, margin)
-    aux, aux_mask = aux_of(ds)
+    aux_dim = V.AUX_DIM + (V.TARGET_DIM if learner.get("target") else 0)
+    aux, found = aux_of(ds)
+    aux, masks = aux[:, :aux_dim], aux_mask(found, aux_dim)
     log(f"samples: {len(s.feats)} frames, {images.shape[1:]} images ({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s")
     train_rows = s.rows(train_eps)
     eval_rows = s.rows(eval_eps)
     f_mean, f_std = s.feats[train_rows].mean(0), np.maximum(s.feats[train_rows].std(0), 1e-3)
     a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
-    seen = train_rows[aux_mask[train_rows] > 0]
-    x_mean = aux[seen].mean(0) if len(seen) else np.zeros(7, np.float32)
-    x_std = np.maximum(aux[seen].std(0), 1e-3) if len(seen) else np.ones(7, np.float32)
+    m_train = masks[train_rows]
+    count = np.maximum(m_train.sum(0), 1.0)
+    x_mean = (aux[train_rows] * m_train).sum(0) / count
+    x_std = np.maximum(np.sqrt((((aux[train_rows] - x_mean) * m_train) ** 2).sum(0) / count), 1e-3)
+    x_std[m_train.sum(0) == 0] = 1.0  # an output no training frame has a truth for
     feats = ((s.feats - f_mean) / f_std).astype(np.float32)
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     aux_n = ((aux - x_mean) / x_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
     torch.manual_seed(seed)
     dims = {k: int(learner[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
-    net = VisionActorNet(len(cameras), feats.shape[1], len(vocab.tokens), D, H, **dims)
+    net = VisionActorNet(len(cameras), feats.shape[1], len(vocab.tokens), D, H, **dims, aux_dim=aux_dim)
     config = {
         **base_config("vision", learner, ds, data, seed, vocab, train_eps, eval_eps),
         "action_dim": D,
@@ -147,11 +169,12 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         "crop": box,
         **dims,
         "aux_weight": float(learner["aux_weight"]),
+        "aux_dim": aux_dim,
         "train_frames": len(train_rows),
     }
     images_t, feats_t = torch.from_numpy(images), torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
-    aux_t, aux_m = torch.from_numpy(aux_n), torch.from_numpy(aux_mask)
+    aux_t, aux_m = torch.from_numpy(aux_n), torch.from_numpy(masks)
     h, w = box[2], box[3]
     shift_rng = np.random.default_rng(seed + 2)
 
@@ -169,18 +192,28 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         labels, mask = chunk_labels(actions, s.segment_end, rows, H)
         pred, pred_aux = forward(rows, train)
         r = torch.from_numpy(rows)
-        m = aux_m[r].unsqueeze(-1)
-        aux_loss = ((pred_aux - aux_t[r]).abs() * m).sum() / (m.sum() * pred_aux.shape[1]).clamp(min=1.0)
+        m = aux_m[r]
+        aux_loss = ((pred_aux - aux_t[r]).abs() * m).sum() / m.sum().clamp(min=1.0)
         return masked_l1(pred, labels, mask) + float(learner["aux_weight"]) * aux_loss
 
     def eval_metrics(rows: np.ndarray) -> dict[str, float]:
-        rows = rows[aux_mask[rows] > 0]
+        rows = rows[masks[rows].max(1) > 0]
         if len(rows) == 0:
             return {}
         est = forward(rows, False)[1].numpy() * x_std + x_mean
-        xy = np.linalg.norm(est[:, :2] - aux[rows, :2], axis=1)
-        dyaw = np.abs(np.angle(np.exp(1j * (np.arctan2(est[:, 3], est[:, 4]) - np.arctan2(aux[rows, 3], aux[rows, 4]))))) / 2
-        return {"aux_xy_mm_median": float(1000 * np.median(xy)), "aux_yaw_deg_median": float(np.degrees(np.median(dyaw)))}
+        out = {}
+        o = rows[found[rows, 0] > 0]
+        if len(o):
+            e, a = est[found[rows, 0] > 0], aux[o]
+            xy = np.linalg.norm(e[:, :2] - a[:, :2], axis=1)
+            dyaw = np.abs(np.angle(np.exp(1j * (np.arctan2(e[:, 3], e[:, 4]) - np.arctan2(a[:, 3], a[:, 4]))))) / 2
+            out = {"aux_xy_mm_median": float(1000 * np.median(xy)), "aux_yaw_deg_median": float(np.degrees(np.median(dyaw)))}
+        t = found[rows, 1] > 0
+        if aux_dim > V.AUX_DIM and t.any():
+            out["aux_target_xy_mm_median"] = float(
+                1000 * np.median(np.linalg.norm(est[t, V.AUX_DIM : V.AUX_DIM + 2] - aux[rows[t], V.AUX_DIM : V.AUX_DIM + 2], axis=1))
+            )
+        return out
 
     norm = {
         "norm.f_mean": f_mean,

@@ -18,6 +18,8 @@ keypoints: 32
 hidden: 512
 text_dim: 64
 aux_weight: 1.0       # weight of the auxiliary pose loss (0: none)
+target: true          # the auxiliary head also estimates the subgoal's target position (the zone of `carry box to zone`);
+                      # a vision policy on this perception fills its target slot with it (false: the object only)
 eval_every: 500
 checkpoint_every: 250
 eval_rows: 1024       # held-out frames per evaluation

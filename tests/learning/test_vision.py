@@ -93,7 +93,7 @@ def test_auxiliary_targets_are_the_subgoal_objects_true_pose(vision_dataset: Pat
 
     ds = open_dataset(vision_dataset)
     aux, mask = aux_of(ds)
-    assert mask.all()  # every lift_brick subgoal names the brick
+    assert mask[:, 0].all() and not mask[:, 1].any()  # every lift_brick subgoal names the brick, none a target
     np.testing.assert_allclose(aux[:, :3], ds.column("privileged.brick/position"), atol=1e-6)
     lift = np.array([ds.tasks[i] == "lift brick" for i in ds.frames.column("task_index").to_numpy()])
     rel = aux[lift, :3] - ds.column("observation.features.jaco_arm/jaco_hand/pinch_site_pos")[lift]
@@ -122,7 +122,7 @@ def test_a_regions_centre_is_a_training_target_and_never_an_input(tmp_path: Path
     ds = open_dataset(tmp_path / "ds")
     assert not [k for k in ds.info["features"] if k.startswith("observation.features.target")]
     aux, mask = aux_of(ds)
-    assert mask.all() and set(ds.tasks) == {"reach target"}
+    assert mask[:, 0].all() and set(ds.tasks) == {"reach target"}
     np.testing.assert_allclose(aux[:, :3], centre, atol=1e-6)
 
 
@@ -212,8 +212,57 @@ def test_vision_policy_reads_the_perceptions_estimate_and_runs_without_poses(
         ["task=lift_brick", "run.episodes=1", "seed=100000", "actor=learned", f"actor.checkpoint={out / 'checkpoint'}", *VISION_ENV],
     )
     assert estimates and len(estimates) == len(seen)
-    assert all(pos.shape == (1, 3) and np.isfinite(pos).all() for pos, _ in estimates)
+    assert all(pos.shape == (1, 3) and np.isfinite(pos).all() and target is None for pos, _, target in estimates)
     assert all({k for k in obs if not k.startswith(PROPRIO)} == {"front_close"} for obs in seen)
+
+
+def test_the_perception_estimates_the_subgoals_target_and_the_policy_reads_it_from_there(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """put_box_in_zone: `carry red_box to green_zone` has the zone as its target. With learner.target the perception
+    is also trained on the zone's true centre, and the vision policy's target slot holds the estimate, never a pose."""
+    from engine import compose, validate_config
+    from engine.types import ActRequest, Plan
+    from learning import features as F
+    from learning import vision_policy as VP
+    from learning.actor import LearnedActor
+    from learning.build import build
+    from learning.collect import collect
+    from learning.lerobot import open_dataset
+    from learning.train import train
+    from learning.vision_train import aux_of
+
+    resolved = compose(["task=put_box_in_zone", "run.episodes=2", "seed=0", *VISION_ENV])
+    collect(validate_config(resolved), resolved, tmp_path / "run", log=lambda m: None)
+    build([str(tmp_path / "run")], tmp_path / "ds", progress=False, log=lambda m: None)
+    ds = open_dataset(tmp_path / "ds")
+    aux, found = aux_of(ds)
+    texts = np.array([ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()])
+    carry = texts == "carry red_box to green_zone"
+    assert carry.any() and found[carry, 1].all() and not found[texts == "approach red_box", 1].any()
+    np.testing.assert_allclose(aux[carry, 7:], ds.column("privileged.green_zone/position")[carry], atol=1e-6)
+    np.testing.assert_allclose(aux[:, :3], ds.column("privileged.red_box/position"), atol=1e-6)
+
+    train({**TINY_VISION, "target": True}, str(tmp_path / "ds"), tmp_path / "perception", seed=0, progress=False, log=lambda m: None)
+    cfg = json.loads((tmp_path / "perception" / "checkpoint" / "config.json").read_text())
+    metrics = json.loads((tmp_path / "perception" / "metrics.json").read_text())
+    assert cfg["aux_dim"] == 10 and metrics["eval_aux_target_xy_mm_median"] > 0
+    policy = {**TINY_VISION, "kind": "vision_policy", "layers": 2, "pose_noise": 0.003, "yaw_noise": 0.05, "noise_copies": 2}
+    policy |= {"outlier_fraction": 0.0, "outlier_noise": 0.03, "perception": str(tmp_path / "perception" / "checkpoint")}
+    train(policy, str(tmp_path / "ds"), tmp_path / "policy", seed=0, progress=False, log=lambda m: None)
+    actor = LearnedActor.load(tmp_path / "policy" / "checkpoint")
+    assert isinstance(actor, VP.VisionPolicyActor) and actor.perception.target
+
+    encoded: list[dict[str, Any]] = []
+    encode = F.encode
+    monkeypatch.setattr(F, "encode", lambda obs, *a: encoded.append(dict(obs)) or encode(obs, *a))
+    plan = Plan.from_texts(["approach red_box", "carry red_box to green_zone"])
+    obs = {k: ds.column(f"observation.features.{k}")[0] for k in actor.state_keys} | {"front_close": np.zeros((64, 64, 3), np.uint8)}
+    for sub in plan.subgoals:
+        actor.act(ActRequest("put the red box in the green zone", sub, dict(obs), 16, plan=plan.subgoals, task="put_box_in_zone"))
+    estimated = [{k for k in e if not k.startswith(PROPRIO)} for e in encoded[1::2]]  # [0::2]: the perception's own encode
+    assert estimated[0] == {"red_box/position", "red_box/orientation"}  # the estimate, never a camera or true pose
+    assert estimated[1] == estimated[0] | {"green_zone/position", "green_zone/orientation"}
 
 
 def _one_line_exit2(proc: Any, *needles: str) -> None:
