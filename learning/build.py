@@ -59,6 +59,15 @@ def _load(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         ) from None
 
 
+def camera_frames(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A recording's camera frames by dataset key: the ``frame/obs/*`` arrays that are images (N, H, W, 3) uint8."""
+    return {
+        lr.IMAGE_PREFIX + k[len("frame/obs/") :]: v
+        for k, v in arrays.items()
+        if k.startswith("frame/obs/") and v.dtype == np.uint8 and v.ndim == 4
+    }
+
+
 def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = True) -> lr.Episode:
     """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered)."""
     meta, arrays = _load(path)
@@ -73,15 +82,10 @@ def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = 
     if n and (which.min() < 0 or which.max() >= len(requests)):
         raise ConfigError(str(path), "frame/request: refers to a request the recording lacks")
     columns: dict[str, np.ndarray] = {"action": arrays["frame/action"].astype(np.float32)}
-    images: dict[str, np.ndarray] = {}
+    images = camera_frames(arrays)
     for key, value in arrays.items():
-        if not key.startswith("frame/obs/"):
-            continue
-        name = key[len("frame/obs/") :]
-        if value.dtype == np.uint8 and value.ndim == 4:
-            images[lr.IMAGE_PREFIX + name] = value
-        else:
-            columns[lr.FEATURE_PREFIX + name] = value.reshape(n, -1).astype(np.float32)
+        if key.startswith("frame/obs/") and lr.IMAGE_PREFIX + key[len("frame/obs/") :] not in images:
+            columns[lr.FEATURE_PREFIX + key[len("frame/obs/") :]] = value.reshape(n, -1).astype(np.float32)
     for key, value in arrays.items():  # true object poses of a vision run: training targets, not request fields
         if key.startswith("frame/privileged/"):
             columns[lr.PRIVILEGED_PREFIX + key[len("frame/privileged/") :]] = value.reshape(n, -1).astype(np.float32)
@@ -192,10 +196,18 @@ def build(
     columns = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), disable=progress is False
     )
+    cameras: dict[str, tuple[int, ...]] = {}
+    episode_cameras: list[list[str]] = []
     with columns as bar:
         job = bar.add_task("read recordings", total=len(paths))
         for p in paths:
-            episodes.append(episode_from_recording(p, fps, language, memory))
+            ep = episode_from_recording(p, fps, language, memory)
+            cameras.update({k: tuple(v.shape[1:]) for k, v in ep.images.items()})
+            # the frames are read again, one episode at a time, when its videos are written: a camera dataset's
+            # frames do not fit in memory at once (1,200 two-camera episodes at 128x128: 15 GB)
+            episode_cameras.append(list(ep.images))
+            ep.images = {}
+            episodes.append(ep)
             bar.advance(job)
     dims: dict[str, int] = {}
     for ep in episodes:
@@ -245,7 +257,6 @@ def build(
             if t not in task_list:
                 task_list.append(t)
     task_ids = {t: i for i, t in enumerate(task_list)}
-    cameras = {k: tuple(v.shape[1:]) for ep in episodes for k, v in ep.images.items()}
     # data files (≤ data_file_mb each) and videos (one file per episode, kept across reruns)
     ep_rows: list[dict[str, Any]] = []
     stats_parts: dict[str, list[dict[str, Any]]] = {k: [] for k in [*float_keys, *cameras]}
@@ -270,7 +281,9 @@ def build(
                 "meta/episodes/chunk_index": 0,
                 "meta/episodes/file_index": 0,
             }
-            for cam, frames in ep.images.items():
+            frames_of = camera_frames(_load(Path(ep.meta["source"]))[1]) if episode_cameras[i] else {}
+            for cam in episode_cameras[i]:
+                frames = frames_of[cam]
                 rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
                 if not (out / rel).is_file():
                     lr.write_video(out / rel, frames, fps, codec, pix_fmt)
