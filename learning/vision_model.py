@@ -3,8 +3,9 @@
 camera image (96×96 crop) → a strided conv, then three 3×3 convs (~19×19 maps; FiLM-modulated by the subgoal's words, so "red box" and "blue box"
 attend to different pixels) → spatial-softmax keypoints → with proprioception and the text embedding, an MLP
 that emits an action chunk. A second head reads the keypoints alone and predicts the pose of the subgoal's object
-(world position and grasp-axis yaw), and optionally its target's position: an *auxiliary training target* (true poses recorded at collection) that
-shapes the keypoints; its estimate is also fed to the action head. No pose is ever an input.
+(world position and grasp-axis yaw), and optionally its target's position: an *auxiliary training target* (true
+poses recorded at collection) that shapes the keypoints; its estimate is also fed to the action head. No pose is
+ever an input.
 """
 
 from __future__ import annotations

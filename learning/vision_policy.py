@@ -248,7 +248,7 @@ class VisionPolicyActor(LearnedActor):
         net = actor_net(config)
         return cls(net, config, load_weights(net, tensors, where), horizon, perception)
 
-    def estimate(self, request: Any) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    def estimate(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, dict[str, np.ndarray]]:
         """(position (1, 3), yaw (1,)) the perception sees for the subgoal's object, its target's position (1, 3) or
         None, and the request's proprioception."""
         obs = request.observation
