@@ -28,7 +28,14 @@ class VisionActor(LearnedActor):
 
     @classmethod
     def from_checkpoint(cls, tensors: dict[str, Any], config: dict[str, Any], path: Path, *, horizon: int, env: Any) -> VisionActor:
-        """Build the net of ``config`` with ``tensors``; refuse an env whose observations would carry object poses."""
+        """Build the net of ``config`` with ``tensors``; refuse an env whose observations would carry object poses, and
+        a perception trained on entity queries (its action head was never trained)."""
+        if config.get("query", "subgoal") != "subgoal":
+            raise ConfigError(
+                str(path),
+                f"query: {config['query']}: a perception (learner.query={config['query']}) has no trained action head",
+                hint="train a policy on it: esk train learner=vision_policy learner.perception=PATH",
+            )
         if env is not None:
             check_env(env, config)
         net = vision_net(config)

@@ -4,7 +4,9 @@ Two stages, each trained on what it is given when deployed:
 
 1. *perception*: a ``learner=vision_actor`` checkpoint. Its auxiliary head estimates the subgoal object's pose (world
    position, grasp-axis yaw) from the camera image alone, its feature maps FiLM-conditioned on the subgoal's words;
-   trained with ``learner.target``, also the position of the subgoal's target (a zone, the box to stack on).
+   trained with ``learner.target``, also the position of the subgoal's target (a zone, the box to stack on). A
+   perception trained with ``learner.query=entity`` is asked twice instead, with the object's name and then the
+   target's, and answers each with that entity's pose.
 2. *policy*: the features actor's network (:class:`learning.model.ActorNet`) over :func:`learning.features.encode` of
    the proprioception with that estimate in the object's slot, and the target's in the target slot (as a body with
    yaw 0, whether it is a body or a region: its extent is not estimated; no velocity: one frame shows none). It is trained on
@@ -45,7 +47,8 @@ class Perception:
         self.state_keys = list(config["state_keys"])
         self.cameras = list(config["cameras"])
         self.crop = [int(v) for v in config["crop"]]
-        self.target = int(config.get("aux_dim", V.AUX_DIM)) > V.AUX_DIM  # it also estimates the subgoal's target position
+        self.query = str(config.get("query") or "subgoal")  # entity: asked about one entity at a time, by its name
+        self.target = self.query == "entity" or int(config.get("aux_dim", V.AUX_DIM)) > V.AUX_DIM  # it estimates the target too
 
     @classmethod
     def from_tensors(cls, tensors: dict[str, Any], config: dict[str, Any], where: Path) -> Perception:
@@ -75,20 +78,45 @@ class Perception:
         tasks: list[str],
         subgoal_index: np.ndarray,
         chunks: np.ndarray,
+        objects: list[str | None],
+        targets: list[str | None],
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """(position (N, 3), yaw (N,)) of each frame's subgoal object from its cropped images (N, 3·cameras, h, w),
-        and its target's position (N, 3) where the perception estimates one (else None)."""
+        and its target's position (N, 3) where the perception estimates one (else None). ``objects`` and ``targets``
+        name them (:func:`learning.features.roles`): what an entity query asks about."""
+        if self.query != "entity":
+            est = self._ask(images, state, subgoals, tasks, subgoal_index, chunks)
+            target = est[:, V.AUX_DIM : V.AUX_DIM + 3] if self.target else None
+            return est[:, :3], np.arctan2(est[:, 3], est[:, 4]) / 2.0, target
+        obj = self._ask(images, state, [o or "" for o in objects], tasks, subgoal_index, chunks)
+        tpos = np.zeros((len(images), 3))
+        have = np.flatnonzero([t is not None for t in targets])
+        if len(have):
+            ask = [str(targets[i]) for i in have]
+            tpos[have] = self._ask(
+                images[have], {k: v[have] for k, v in state.items()}, ask, [tasks[i] for i in have], subgoal_index[have], chunks[have]
+            )[:, :3]
+        return obj[:, :3], np.arctan2(obj[:, 3], obj[:, 4]) / 2.0, tpos
+
+    def _ask(
+        self,
+        images: np.ndarray,
+        state: dict[str, np.ndarray],
+        texts: list[str],
+        tasks: list[str],
+        subgoal_index: np.ndarray,
+        chunks: np.ndarray,
+    ) -> np.ndarray:
+        """The auxiliary head's answers (N, aux_dim), in metres and periodic yaw terms, for the images and texts."""
         import torch
 
         x = F.encode(state, self.state_keys, None, None, subgoal_index, chunks)
         x = ((x - self.norm["f_mean"]) / self.norm["f_std"]).astype(np.float32)
-        sub = np.stack([self.vocab.ids(s, 8) for s in subgoals])
+        sub = np.stack([self.vocab.ids(s, 8) for s in texts])
         task = np.stack([self.vocab.ids(t, 8) for t in tasks])
         with torch.no_grad():
             _, aux = self.net(torch.from_numpy(images), torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
-        est = (aux.numpy() * self.norm["x_std"] + self.norm["x_mean"]).astype(np.float64)
-        target = est[:, V.AUX_DIM : V.AUX_DIM + 3] if self.target else None
-        return est[:, :3], np.arctan2(est[:, 3], est[:, 4]) / 2.0, target
+        return (aux.numpy() * self.norm["x_std"] + self.norm["x_mean"]).astype(np.float64)
 
 
 def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
@@ -103,11 +131,12 @@ def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log:
     """The perception's estimates (object position, yaw, target position) for every frame of ``episodes`` (zeros
     elsewhere, and for the target where the perception estimates none), one episode decoded at a time."""
     from learning.samples import request_rows
-    from learning.vision_train import episode_images
+    from learning.vision_train import episode_images, row_roles
 
     n = ds.frames.num_rows
     pos, yaw, tpos = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
     req = request_rows(ds)
+    objects, targets = row_roles(ds)
     state = {k: ds.column(FEATURE_PREFIX + k) for k in perception.state_keys}
     ep = ds.episodes.to_pydict()
     cams = [IMAGE_PREFIX + c for c in perception.cameras]
@@ -124,6 +153,8 @@ def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log:
                 req["task"][a:b],
                 req["subgoal_index"][a:b],
                 req["chunks_on_subgoal"][a:b],
+                objects[a:b],
+                targets[a:b],
             )
             if t is not None:
                 tpos[a:b] = t
@@ -256,10 +287,11 @@ class VisionPolicyActor(LearnedActor):
         p = self.perception
         images = np.concatenate([V.crop(np.asarray(obs[c])[None], p.crop) for c in self.cameras], axis=1)
         text = request.subgoal.text if request.subgoal is not None else request.instruction
+        obj, target = F.roles(text if request.subgoal is not None else None, [s.text for s in request.plan], request.subgoal_index)
         state = {k: np.asarray(obs[k])[None] for k in set(self.state_keys) | set(p.state_keys)}
         index, chunks = np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal])
         try:
-            pos, yaw, tpos = p.estimate(images, state, [text], [request.task], index, chunks)
+            pos, yaw, tpos = p.estimate(images, state, [text], [request.task], index, chunks, [obj], [target])
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
         return pos, yaw, tpos, state

@@ -6,6 +6,12 @@ must hold no object pose among its observations (collect with ``env.vision=true`
 off). Loss: masked L1 on the action chunk (labels cut at the subgoal boundary) plus ``learner.aux_weight``
 times an L1 on the subgoal object's pose (predicted from the keypoints alone) and, with ``learner.target``, on its
 target's position, whose targets are the ``privileged.*`` columns (training targets only; the network never reads a pose).
+
+``learner.query=entity`` trains a *perception* for ``learner=vision_policy`` instead: the text is one entity's name
+(``red_box``), never a whole subgoal, and the loss is the L1 on that entity's pose alone, each frame asked about one of
+the entities it recorded a true pose for, chosen at random. A subgoal naming two boxes conditions the feature maps on
+both, and their keypoints then follow the box in the hand; a query naming one entity cannot mix them up. Such a
+checkpoint has no trained action head, and :class:`learning.vision_actor.VisionActor` refuses to act with it.
 """
 
 from __future__ import annotations
@@ -76,6 +82,48 @@ def decode_images(ds: LeRobotDataset, cameras: list[str], episodes: np.ndarray, 
     return out
 
 
+def row_roles(ds: LeRobotDataset) -> tuple[list[str | None], list[str | None]]:
+    """Each frame's subgoal object and target names (:func:`learning.features.roles` of its request)."""
+    subgoals = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
+    plans = ds.frames.column("request.plan").to_pylist()
+    index = ds.frames.column("request.subgoal_index").to_numpy().tolist()
+    memo: dict[tuple[str, str, int], tuple[str | None, str | None]] = {}
+    objects: list[str | None] = []
+    targets: list[str | None] = []
+    for key in zip(plans, subgoals, index):
+        if key not in memo:
+            memo[key] = F.roles(key[1], json.loads(key[0]), key[2])
+        objects.append(memo[key][0])
+        targets.append(memo[key][1])
+    return objects, targets
+
+
+def entity_targets(ds: LeRobotDataset) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """For ``learner.query=entity``: the entities the dataset recorded a true pose of, their auxiliary targets
+    (entities, N, AUX_DIM) (:func:`learning.vision.aux_targets`) and where each was recorded (N, entities)."""
+    names = sorted(
+        k[len(PRIVILEGED_PREFIX) : -len("/position")]
+        for k in ds.info["features"]
+        if k.startswith(PRIVILEGED_PREFIX) and k.endswith("/position") and f"{k[: -len('/position')]}/yaw" in ds.info["features"]
+    )
+    n = ds.frames.num_rows
+    aux, found = np.zeros((len(names), n, V.AUX_DIM), np.float32), np.zeros((n, len(names)), bool)
+    for e, name in enumerate(names):
+        pos, yaw = ds.column(f"{PRIVILEGED_PREFIX}{name}/position"), ds.column(f"{PRIVILEGED_PREFIX}{name}/yaw")
+        found[:, e] = ~(np.isnan(pos).any(1) | np.isnan(yaw.reshape(n, -1)).any(1))
+        aux[e, found[:, e]] = V.aux_targets(pos[found[:, e]], yaw.reshape(n, -1)[found[:, e], 0])
+    return names, aux, found
+
+
+def masked_stats(values: np.ndarray, masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column mean and std (N, D) over the rows a mask (N, D) keeps; std 1 for a column no row keeps."""
+    count = np.maximum(masks.sum(0), 1.0)
+    mean = (values * masks).sum(0) / count
+    std = np.maximum(np.sqrt((((values - mean) * masks) ** 2).sum(0) / count), 1e-3)
+    std[masks.sum(0) == 0] = 1.0
+    return mean, std
+
+
 def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
     """Auxiliary targets (N, AUX_DIM + TARGET_DIM) and their masks (N, 2), 0 where no true pose was recorded.
 
@@ -84,11 +132,8 @@ def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
     """
     n = ds.frames.num_rows
     aux, mask = np.zeros((n, V.AUX_DIM + V.TARGET_DIM), np.float32), np.zeros((n, 2), np.float32)
-    subgoals = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
-    plans = ds.frames.column("request.plan").to_pylist()
-    index = ds.frames.column("request.subgoal_index").to_numpy()
-    groups: dict[tuple[str, str, int], list[int]] = {}
-    for i, key in enumerate(zip(plans, subgoals, index.tolist())):
+    groups: dict[tuple[str | None, str | None], list[int]] = {}
+    for i, key in enumerate(zip(*row_roles(ds))):
         groups.setdefault(key, []).append(i)
     cache: dict[str, np.ndarray] = {}
 
@@ -99,9 +144,8 @@ def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
             cache[key] = ds.column(key)
         return cache[key]
 
-    for (plan, subgoal, idx), rows in groups.items():
+    for (obj, target), rows in groups.items():
         r = np.asarray(rows)
-        obj, target = F.roles(subgoal, json.loads(plan), idx)
         pos, yaw = column(f"{PRIVILEGED_PREFIX}{obj}/position"), column(f"{PRIVILEGED_PREFIX}{obj}/yaw")
         if obj is not None and pos is not None and yaw is not None:
             ok = r[~np.isnan(pos[r]).any(1)]
@@ -121,7 +165,8 @@ def aux_mask(mask: np.ndarray, aux_dim: int) -> np.ndarray:
 
 
 def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
-    """Samples, the FiLM CNN and its loss (actions + auxiliary pose) for :func:`learning.train.fit`."""
+    """Samples, the FiLM CNN and its loss (actions + auxiliary pose, or with ``learner.query=entity`` an entity's
+    pose alone) for :func:`learning.train.fit`."""
     import torch
 
     from learning.lerobot import open_dataset
@@ -130,6 +175,11 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
 
     if str(learner.get("conditioning", "subgoal")) != "subgoal":
         raise ConfigError("learner.conditioning", f"{learner.get('conditioning')!r}: the vision actor is conditioned on the subgoal only")
+    query = str(learner.get("query") or "subgoal")
+    if query not in ("subgoal", "entity"):
+        raise ConfigError(
+            "learner.query", f"{query!r} is not a query", hint="subgoal (an actor and its perception) or entity (a perception)"
+        )
     t0 = time.perf_counter()
     ds = open_dataset(data)
     state_keys = list(ds.info.get("embodiedskills", {}).get("state_keys") or [])
@@ -139,23 +189,36 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     vocab = vocabulary(ds)
     s = build_samples(ds, state_keys, vocab)  # no pose columns: the entity slots stay empty
     train_eps, eval_eps = split_episodes(ds, learner, seed)
+    if query == "entity":
+        names, ent_aux, ent_found = entity_targets(ds)
+        if not names:
+            raise ConfigError(
+                str(ds.root / "meta" / "info.json"),
+                "features: no true pose recorded (privileged.*/position)",
+                hint="collect with env.vision=true",
+            )
+        aux_dim = V.AUX_DIM
+        ent_ids = np.stack([vocab.ids(n, 8) for n in names])
+    else:
+        aux_dim = V.AUX_DIM + (V.TARGET_DIM if learner.get("target") else 0)
+        aux, found = aux_of(ds)
+        aux, masks = aux[:, :aux_dim], aux_mask(found, aux_dim)
     images = decode_images(ds, cameras, np.concatenate([train_eps, eval_eps]), box, margin)
-    aux_dim = V.AUX_DIM + (V.TARGET_DIM if learner.get("target") else 0)
-    aux, found = aux_of(ds)
-    aux, masks = aux[:, :aux_dim], aux_mask(found, aux_dim)
     log(f"samples: {len(s.feats)} frames, {images.shape[1:]} images ({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s")
     train_rows = s.rows(train_eps)
     eval_rows = s.rows(eval_eps)
     f_mean, f_std = s.feats[train_rows].mean(0), np.maximum(s.feats[train_rows].std(0), 1e-3)
     a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
-    m_train = masks[train_rows]
-    count = np.maximum(m_train.sum(0), 1.0)
-    x_mean = (aux[train_rows] * m_train).sum(0) / count
-    x_std = np.maximum(np.sqrt((((aux[train_rows] - x_mean) * m_train) ** 2).sum(0) / count), 1e-3)
-    x_std[m_train.sum(0) == 0] = 1.0  # an output no training frame has a truth for
+    if query == "entity":
+        kept = ent_found[train_rows].T.reshape(-1, 1).astype(np.float32)  # every (entity, training frame) with a true pose
+        x_mean, x_std = masked_stats(ent_aux[:, train_rows].reshape(-1, aux_dim), np.repeat(kept, aux_dim, 1))
+        ent_t = torch.from_numpy(((ent_aux - x_mean) / x_std).astype(np.float32))
+        ent_ids_t = torch.from_numpy(ent_ids)
+    else:
+        x_mean, x_std = masked_stats(aux[train_rows], masks[train_rows])
+        aux_t, aux_m = torch.from_numpy(((aux - x_mean) / x_std).astype(np.float32)), torch.from_numpy(masks)
     feats = ((s.feats - f_mean) / f_std).astype(np.float32)
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
-    aux_n = ((aux - x_mean) / x_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
     torch.manual_seed(seed)
     dims = {k: int(learner[k]) for k in ("channels", "keypoints", "hidden", "text_dim")}
@@ -170,13 +233,15 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         **dims,
         "aux_weight": float(learner["aux_weight"]),
         "aux_dim": aux_dim,
+        "query": query,
+        **({"entities": names} if query == "entity" else {}),
         "train_frames": len(train_rows),
     }
     images_t, feats_t = torch.from_numpy(images), torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
-    aux_t, aux_m = torch.from_numpy(aux_n), torch.from_numpy(masks)
     h, w = box[2], box[3]
     shift_rng = np.random.default_rng(seed + 2)
+    ask_rng = np.random.default_rng(seed + 5)
 
     def batch_images(rows: np.ndarray, train: bool) -> torch.Tensor:
         if not train or margin == 0:
@@ -184,11 +249,26 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         dy, dx = shift_rng.integers(0, 2 * margin + 1, size=(2, len(rows)))  # random shift (DrQ-style)
         return torch.stack([images_t[r, :, y : y + h, x : x + w] for r, y, x in zip(rows.tolist(), dy.tolist(), dx.tolist())])
 
-    def forward(rows: np.ndarray, train: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(rows: np.ndarray, train: bool, text: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         r = torch.from_numpy(rows)
-        return net(batch_images(rows, train), feats_t[r], sub_t[r], task_t[r])
+        return net(batch_images(rows, train), feats_t[r], sub_t[r] if text is None else text, task_t[r])
+
+    def asked(rows: np.ndarray, train: bool) -> np.ndarray:
+        """The entity each frame is asked about: one it recorded a true pose for (at random in training; in
+        evaluation, the frame index picks one, so each evaluation asks the same questions)."""
+        have = ent_found[rows]
+        if train:
+            return np.argmax(ask_rng.random(have.shape) * have, axis=1)
+        rank = rows % np.maximum(have.sum(1), 1)
+        return np.argmax(np.cumsum(have, axis=1) > rank[:, None], axis=1)
 
     def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
+        if query == "entity":
+            e = asked(rows, train)
+            _, pred_aux = forward(rows, train, ent_ids_t[torch.from_numpy(e)])
+            m = torch.from_numpy(ent_found[rows, e].astype(np.float32))[:, None]
+            truth = ent_t[torch.from_numpy(e), torch.from_numpy(rows)]
+            return ((pred_aux - truth).abs() * m).sum() / (m.sum() * aux_dim).clamp(min=1.0)
         labels, mask = chunk_labels(actions, s.segment_end, rows, H)
         pred, pred_aux = forward(rows, train)
         r = torch.from_numpy(rows)
@@ -196,7 +276,25 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         aux_loss = ((pred_aux - aux_t[r]).abs() * m).sum() / m.sum().clamp(min=1.0)
         return masked_l1(pred, labels, mask) + float(learner["aux_weight"]) * aux_loss
 
+    def errors(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+        xy = np.linalg.norm(est[:, :2] - truth[:, :2], axis=1)
+        dyaw = np.abs(np.angle(np.exp(1j * (np.arctan2(est[:, 3], est[:, 4]) - np.arctan2(truth[:, 3], truth[:, 4]))))) / 2
+        return {"aux_xy_mm_median": float(1000 * np.median(xy)), "aux_yaw_deg_median": float(np.degrees(np.median(dyaw)))}
+
     def eval_metrics(rows: np.ndarray) -> dict[str, float]:
+        if query == "entity":
+            out = {}
+            for e, name in enumerate(names):  # every entity each frame recorded: how well a query for it is answered
+                r = rows[ent_found[rows, e]]
+                if len(r):
+                    est = forward(r, False, ent_ids_t[e].expand(len(r), -1))[1].numpy() * x_std + x_mean
+                    out[f"aux_xy_mm_median.{name}"] = errors(est, ent_aux[e, r])["aux_xy_mm_median"]
+            e = asked(rows, False)
+            keep = ent_found[rows, e]
+            if keep.any():
+                est = forward(rows[keep], False, ent_ids_t[torch.from_numpy(e[keep])])[1].numpy() * x_std + x_mean
+                out.update(errors(est, ent_aux[e[keep], rows[keep]]))
+            return out
         rows = rows[masks[rows].max(1) > 0]
         if len(rows) == 0:
             return {}
@@ -204,10 +302,7 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         out = {}
         o = rows[found[rows, 0] > 0]
         if len(o):
-            e, a = est[found[rows, 0] > 0], aux[o]
-            xy = np.linalg.norm(e[:, :2] - a[:, :2], axis=1)
-            dyaw = np.abs(np.angle(np.exp(1j * (np.arctan2(e[:, 3], e[:, 4]) - np.arctan2(a[:, 3], a[:, 4]))))) / 2
-            out = {"aux_xy_mm_median": float(1000 * np.median(xy)), "aux_yaw_deg_median": float(np.degrees(np.median(dyaw)))}
+            out = errors(est[found[rows, 0] > 0], aux[o])
         t = found[rows, 1] > 0
         if aux_dim > V.AUX_DIM and t.any():
             out["aux_target_xy_mm_median"] = float(
@@ -223,4 +318,6 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         "norm.x_mean": x_mean,
         "norm.x_std": x_std,
     }
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "crop", "cameras"), eval_metrics)
+    return Job(
+        net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "crop", "cameras", "query"), eval_metrics
+    )

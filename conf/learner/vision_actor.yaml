@@ -20,6 +20,8 @@ text_dim: 64
 aux_weight: 1.0       # weight of the auxiliary pose loss (0: none)
 target: true          # the auxiliary head also estimates the subgoal's target position (the zone of `carry box to zone`);
                       # a vision policy on this perception fills its target slot with it (false: the object only)
+query: subgoal        # what the text the feature maps are conditioned on names: the subgoal (an actor, and a perception);
+                      # entity: one entity's name, asked about each in turn (a perception for learner=vision_policy only)
 eval_every: 500
 checkpoint_every: 250
 eval_rows: 1024       # held-out frames per evaluation

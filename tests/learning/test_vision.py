@@ -216,26 +216,38 @@ def test_vision_policy_reads_the_perceptions_estimate_and_runs_without_poses(
     assert all({k for k in obs if not k.startswith(PROPRIO)} == {"front_close"} for obs in seen)
 
 
+@pytest.fixture(scope="module")
+def zone_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two put_box_in_zone episodes with camera images (seeds 0, 1): subgoals with an object and a target."""
+    from engine import compose, validate_config
+    from learning.build import build
+    from learning.collect import collect
+
+    out = tmp_path_factory.mktemp("zone")
+    resolved = compose(["task=put_box_in_zone", "run.episodes=2", "seed=0", *VISION_ENV])
+    collect(validate_config(resolved), resolved, out / "run", log=lambda m: None)
+    build([str(out / "run")], out / "ds", progress=False, log=lambda m: None)
+    return out / "ds"
+
+
+POLICY = {**TINY_VISION, "kind": "vision_policy", "layers": 2, "pose_noise": 0.003, "yaw_noise": 0.05, "noise_copies": 2}
+POLICY |= {"outlier_fraction": 0.0, "outlier_noise": 0.03}
+
+
 def test_the_perception_estimates_the_subgoals_target_and_the_policy_reads_it_from_there(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    zone_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """put_box_in_zone: `carry red_box to green_zone` has the zone as its target. With learner.target the perception
     is also trained on the zone's true centre, and the vision policy's target slot holds the estimate, never a pose."""
-    from engine import compose, validate_config
     from engine.types import ActRequest, Plan
     from learning import features as F
     from learning import vision_policy as VP
     from learning.actor import LearnedActor
-    from learning.build import build
-    from learning.collect import collect
     from learning.lerobot import open_dataset
     from learning.train import train
     from learning.vision_train import aux_of
 
-    resolved = compose(["task=put_box_in_zone", "run.episodes=2", "seed=0", *VISION_ENV])
-    collect(validate_config(resolved), resolved, tmp_path / "run", log=lambda m: None)
-    build([str(tmp_path / "run")], tmp_path / "ds", progress=False, log=lambda m: None)
-    ds = open_dataset(tmp_path / "ds")
+    ds = open_dataset(zone_dataset)
     aux, found = aux_of(ds)
     texts = np.array([ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()])
     carry = texts == "carry red_box to green_zone"
@@ -243,13 +255,12 @@ def test_the_perception_estimates_the_subgoals_target_and_the_policy_reads_it_fr
     np.testing.assert_allclose(aux[carry, 7:], ds.column("privileged.green_zone/position")[carry], atol=1e-6)
     np.testing.assert_allclose(aux[:, :3], ds.column("privileged.red_box/position"), atol=1e-6)
 
-    train({**TINY_VISION, "target": True}, str(tmp_path / "ds"), tmp_path / "perception", seed=0, progress=False, log=lambda m: None)
+    train({**TINY_VISION, "target": True}, str(zone_dataset), tmp_path / "perception", seed=0, progress=False, log=lambda m: None)
     cfg = json.loads((tmp_path / "perception" / "checkpoint" / "config.json").read_text())
     metrics = json.loads((tmp_path / "perception" / "metrics.json").read_text())
     assert cfg["aux_dim"] == 10 and metrics["eval_aux_target_xy_mm_median"] > 0
-    policy = {**TINY_VISION, "kind": "vision_policy", "layers": 2, "pose_noise": 0.003, "yaw_noise": 0.05, "noise_copies": 2}
-    policy |= {"outlier_fraction": 0.0, "outlier_noise": 0.03, "perception": str(tmp_path / "perception" / "checkpoint")}
-    train(policy, str(tmp_path / "ds"), tmp_path / "policy", seed=0, progress=False, log=lambda m: None)
+    policy = {**POLICY, "perception": str(tmp_path / "perception" / "checkpoint")}
+    train(policy, str(zone_dataset), tmp_path / "policy", seed=0, progress=False, log=lambda m: None)
     actor = LearnedActor.load(tmp_path / "policy" / "checkpoint")
     assert isinstance(actor, VP.VisionPolicyActor) and actor.perception.target
 
@@ -263,6 +274,63 @@ def test_the_perception_estimates_the_subgoals_target_and_the_policy_reads_it_fr
     estimated = [{k for k in e if not k.startswith(PROPRIO)} for e in encoded[1::2]]  # [0::2]: the perception's own encode
     assert estimated[0] == {"red_box/position", "red_box/orientation"}  # the estimate, never a camera or true pose
     assert estimated[1] == estimated[0] | {"green_zone/position", "green_zone/orientation"}
+
+
+def test_an_entity_query_asks_the_perception_about_the_object_and_the_target_by_name(
+    zone_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """learner.query=entity: the perception is trained on one entity's name and true pose at a time (never a
+    subgoal text), and the vision policy asks it about the subgoal's object, then its target, each by name."""
+    from engine import ConfigError
+    from engine.types import ActRequest, Plan
+    from learning import vision_policy as VP
+    from learning.actor import LearnedActor
+    from learning.lerobot import open_dataset
+    from learning.train import train
+    from learning.vision_train import entity_targets
+
+    ds = open_dataset(zone_dataset)
+    names, aux, found = entity_targets(ds)
+    assert {"red_box", "green_zone"} <= set(names)
+    zone, box = names.index("green_zone"), names.index("red_box")
+    assert found[:, zone].all() and found[:, box].all()
+    np.testing.assert_allclose(aux[zone, :, :3], ds.column("privileged.green_zone/position"), atol=1e-6)
+    np.testing.assert_allclose(aux[box, :, :3], ds.column("privileged.red_box/position"), atol=1e-6)
+
+    asked: list[list[str]] = []
+    ask = VP.Perception._ask
+    monkeypatch.setattr(
+        VP.Perception, "_ask", lambda self, images, state, texts, *a: asked.append(list(texts)) or ask(self, images, state, texts, *a)
+    )
+    train({**TINY_VISION, "query": "entity"}, str(zone_dataset), tmp_path / "perception", seed=0, progress=False, log=lambda m: None)
+    cfg = json.loads((tmp_path / "perception" / "checkpoint" / "config.json").read_text())
+    metrics = json.loads((tmp_path / "perception" / "metrics.json").read_text())
+    assert cfg["query"] == "entity" and cfg["aux_dim"] == 7 and set(cfg["entities"]) == set(names)
+    assert metrics["eval_aux_xy_mm_median.green_zone"] > 0 and metrics["eval_aux_xy_mm_median.red_box"] > 0
+    with pytest.raises(ConfigError, match=r"no trained action head"):  # a perception is no actor
+        LearnedActor.load(tmp_path / "perception" / "checkpoint")
+
+    train(
+        {**POLICY, "perception": str(tmp_path / "perception" / "checkpoint")},
+        str(zone_dataset),
+        tmp_path / "policy",
+        seed=0,
+        progress=False,
+        log=lambda m: None,
+    )
+    texts = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
+    estimated = [t for batch in asked for t in batch]
+    assert len(estimated) == len(texts) + texts.count("carry red_box to green_zone")  # the object of each frame; the zone where named
+    assert set(estimated) == {"red_box", "green_zone"}
+
+    actor = LearnedActor.load(tmp_path / "policy" / "checkpoint")
+    assert isinstance(actor, VP.VisionPolicyActor) and actor.perception.query == "entity"
+    plan = Plan.from_texts(["approach red_box", "carry red_box to green_zone"])
+    obs = {k: ds.column(f"observation.features.{k}")[0] for k in actor.state_keys} | {"front_close": np.zeros((64, 64, 3), np.uint8)}
+    asked.clear()
+    for sub in plan.subgoals:
+        actor.act(ActRequest("put the red box in the green zone", sub, dict(obs), 16, plan=plan.subgoals, task="put_box_in_zone"))
+    assert asked == [["red_box"], ["red_box"], ["green_zone"]]
 
 
 def _one_line_exit2(proc: Any, *needles: str) -> None:
