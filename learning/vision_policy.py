@@ -41,8 +41,9 @@ PREFIX = "perception."
 class Perception:
     """A vision actor's auxiliary head, used as a pose estimator: pixels (+ the subgoal's words) → object pose."""
 
-    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray]) -> None:
+    def __init__(self, net: Any, config: dict[str, Any], norm: dict[str, np.ndarray], digest: str = "") -> None:
         self.net, self.config, self.norm = net, config, norm
+        self.digest = digest  # of its weights and config (:func:`learning.estimate_cache.digest_of`)
         self.vocab = F.Vocab(config["vocab"][2:])
         self.state_keys = list(config["state_keys"])
         self.cameras = list(config["cameras"])
@@ -53,12 +54,13 @@ class Perception:
     @classmethod
     def from_tensors(cls, tensors: dict[str, Any], config: dict[str, Any], where: Path) -> Perception:
         """Build the vision net of ``config`` from ``tensors`` (``net.*`` and ``norm.*`` keys)."""
+        from learning.estimate_cache import digest_of
         from learning.vision_actor import vision_net
 
         if config.get("kind") != "vision" or not float(config.get("aux_weight", 0)):
             raise ConfigError(str(where), "kind: the perception must be a vision_actor checkpoint trained with aux_weight > 0")
         net = vision_net(config)
-        return cls(net, config, load_weights(net, tensors, where))
+        return cls(net, config, load_weights(net, tensors, where), digest_of(tensors, config))
 
     @classmethod
     def load(cls, path: str | Path) -> Perception:
@@ -127,9 +129,13 @@ def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
     return {"position": np.asarray(position, dtype=np.float64).reshape(-1, 3), "orientation": quat}
 
 
-def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def estimate_dataset(
+    perception: Perception, ds: Any, episodes: np.ndarray, log: Any, cache: str | Path | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The perception's estimates (object position, yaw, target position) for every frame of ``episodes`` (zeros
-    elsewhere, and for the target where the perception estimates none), one episode decoded at a time."""
+    elsewhere, and for the target where the perception estimates none), one episode decoded at a time; with
+    ``cache`` (a dir, :mod:`learning.estimate_cache`), episodes estimated before are read from it instead."""
+    from learning.estimate_cache import EstimateCache
     from learning.samples import request_rows
     from learning.vision_train import episode_images, row_roles
 
@@ -140,9 +146,16 @@ def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log:
     state = {k: ds.column(FEATURE_PREFIX + k) for k in perception.state_keys}
     ep = ds.episodes.to_pydict()
     cams = [IMAGE_PREFIX + c for c in perception.cameras]
+    store = EstimateCache(cache, perception.digest) if cache else None
+    trajectory = {k: ds.column(k) for k in ("observation.state", "action")} if store else {}
     t0 = time.perf_counter()
     for i, e in enumerate(episodes.tolist()):
         lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
+        key = store.episode_key(ds, e, trajectory, req["subgoal"]) if store else ""
+        kept = store.get(key, hi - lo) if store else None
+        if kept is not None:
+            pos[lo:hi], yaw[lo:hi], tpos[lo:hi] = kept
+            continue
         images = episode_images(ds, cams, e, perception.crop, 0)
         for a in range(lo, hi, 256):
             b = min(a + 256, hi)
@@ -158,8 +171,12 @@ def estimate_dataset(perception: Perception, ds: Any, episodes: np.ndarray, log:
             )
             if t is not None:
                 tpos[a:b] = t
+        if store:
+            store.put(key, (pos[lo:hi], yaw[lo:hi], tpos[lo:hi]))
         if (i + 1) % 50 == 0:
             log(f"perception: {i + 1}/{len(episodes)} episodes estimated ({time.perf_counter() - t0:.0f}s)")
+    if store:
+        log(f"perception: {store.hits} of {len(episodes)} episodes read from the estimate cache {store.dir}")
     return pos, yaw, tpos
 
 
@@ -195,7 +212,7 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     vocab = vocabulary(ds)
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     t0 = time.perf_counter()
-    pos, yaw, tpos = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log)
+    pos, yaw, tpos = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log, learner.get("estimate_cache"))
     truth, found = aux_of(ds)
     seen = found[:, 0]
     unseen = np.intersect1d(perception.config.get("eval_episodes", []), np.concatenate([train_eps, eval_eps]))  # the perception's held-out

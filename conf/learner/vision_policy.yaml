@@ -14,3 +14,5 @@ yaw_noise: 0.05
 outlier_fraction: 0.0   # a share of the noisy rows gets outlier_noise (metres) instead, and 4x the yaw noise
 outlier_noise: 0.03
 noise_copies: 4
+estimate_cache: null    # a dir: the perception's estimates of each episode are kept there (keyed by the perception's
+                        # weights and the episode's trajectory), so a retrain estimates only episodes it has not seen

@@ -333,6 +333,50 @@ def test_an_entity_query_asks_the_perception_about_the_object_and_the_target_by_
     assert asked == [["red_box"], ["red_box"], ["green_zone"]]
 
 
+def test_the_estimate_cache_reads_back_what_it_estimated_and_estimates_again_what_it_cannot_trust(
+    vision_trained: Path, vision_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """learner.estimate_cache: a second pass over the same episodes asks the perception nothing and returns the same
+    estimates; a damaged entry, or another perception, is estimated afresh."""
+    from learning import checkpoint as ck
+    from learning import vision_policy as VP
+    from learning.lerobot import open_dataset
+
+    ds = open_dataset(vision_dataset)
+    perception = VP.Perception.load(vision_trained / "checkpoint")
+    episodes = np.arange(ds.episodes.num_rows)
+    plain = VP.estimate_dataset(perception, ds, episodes, lambda m: None)
+    asked: list[int] = []
+    ask = VP.Perception._ask
+    monkeypatch.setattr(VP.Perception, "_ask", lambda self, images, *a: asked.append(len(images)) or ask(self, images, *a))
+    logs: list[str] = []
+    first = VP.estimate_dataset(perception, ds, episodes, logs.append, tmp_path / "cache")
+    assert sum(asked) == ds.frames.num_rows and logs[-1].startswith("perception: 0 of 2 episodes read")
+    asked.clear()
+    second = VP.estimate_dataset(perception, ds, episodes, logs.append, tmp_path / "cache")
+    assert asked == [] and logs[-1].startswith("perception: 2 of 2 episodes read")
+    for a, b, c in zip(plain, first, second):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(b, c)
+
+    entries = sorted((tmp_path / "cache" / perception.digest).glob("*.npz"))
+    assert len(entries) == 2
+    entries[0].write_bytes(b"not an npz")
+    third = VP.estimate_dataset(perception, ds, episodes, logs.append, tmp_path / "cache")
+    assert 0 < sum(asked) < ds.frames.num_rows and logs[-1].startswith("perception: 1 of 2 episodes read")
+    np.testing.assert_array_equal(third[0], plain[0])
+
+    tensors, config = ck.load(vision_trained / "checkpoint")
+    assert VP.Perception.from_tensors(tensors, config, vision_trained).digest == perception.digest
+    name = next(k for k in sorted(tensors) if k.startswith("net.aux."))
+    tensors[name] = tensors[name] + 0.01  # another perception: its estimates are not these
+    other = VP.Perception.from_tensors(tensors, config, vision_trained)
+    assert other.digest != perception.digest
+    asked.clear()
+    VP.estimate_dataset(other, ds, episodes, logs.append, tmp_path / "cache")
+    assert sum(asked) == ds.frames.num_rows and logs[-1].startswith("perception: 0 of 2 episodes read")
+
+
 def _one_line_exit2(proc: Any, *needles: str) -> None:
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
