@@ -44,12 +44,10 @@ class EstimateCache:
         self.hits = 0
 
     @staticmethod
-    def episode_key(ds: Any, episode: int, columns: dict[str, np.ndarray], subgoals: list[str]) -> str:
-        """The digest of one episode's trajectory and video settings (``columns``: whole-dataset arrays to slice)."""
-        ep = ds.episodes.to_pydict()
-        lo, hi = ep["dataset_from_index"][episode], ep["dataset_to_index"][episode]
-        videos = {k: f for k, f in ds.info["features"].items() if f.get("dtype") == "video"}
-        task = ep["task_name"][episode] if "task_name" in ep else None
+    def episode_key(info: dict[str, Any], task: str | None, lo: int, hi: int, columns: dict[str, np.ndarray], subgoals: list[str]) -> str:
+        """The digest of one episode (dataset rows ``lo:hi`` of ``columns``, whole-dataset arrays; ``subgoals``, each
+        row's subgoal text), its task and the dataset's video settings (``info``: its meta/info.json)."""
+        videos = {k: f for k, f in info["features"].items() if f.get("dtype") == "video"}
         h = hashlib.sha256(json.dumps([hi - lo, task, videos], sort_keys=True, default=str).encode())
         h.update("\n".join(subgoals[lo:hi]).encode())
         for name in sorted(columns):

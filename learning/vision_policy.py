@@ -151,7 +151,8 @@ def estimate_dataset(
     t0 = time.perf_counter()
     for i, e in enumerate(episodes.tolist()):
         lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
-        key = store.episode_key(ds, e, trajectory, req["subgoal"]) if store else ""
+        task = ep["task_name"][e] if "task_name" in ep else None
+        key = store.episode_key(ds.info, task, lo, hi, trajectory, req["subgoal"]) if store else ""
         kept = store.get(key, hi - lo) if store else None
         if kept is not None:
             pos[lo:hi], yaw[lo:hi], tpos[lo:hi] = kept
