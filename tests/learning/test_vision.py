@@ -309,6 +309,8 @@ def test_an_entity_query_asks_the_perception_about_the_object_and_the_target_by_
     assert metrics["eval_aux_xy_mm_median.green_zone"] > 0 and metrics["eval_aux_xy_mm_median.red_box"] > 0
     with pytest.raises(ConfigError, match=r"no trained action head"):  # a perception is no actor
         LearnedActor.load(tmp_path / "perception" / "checkpoint")
+    with pytest.raises(ConfigError, match=r"learner.query.*'both' is not a query"):
+        train({**TINY_VISION, "query": "both"}, str(zone_dataset), tmp_path / "bad", seed=0, progress=False, log=lambda m: None)
 
     train(
         {**POLICY, "perception": str(tmp_path / "perception" / "checkpoint")},
