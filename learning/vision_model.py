@@ -1,8 +1,8 @@
 """The vision actor's network: a small CNN whose feature maps are FiLM-conditioned on the subgoal text.
 
-camera image (96×96 crop) → a strided conv, then three 3×3 convs (~19×19 maps; FiLM-modulated by the subgoal's words, so "red box" and "blue box"
-attend to different pixels) → spatial-softmax keypoints → with proprioception and the text embedding, an MLP
-that emits an action chunk. A second head reads the keypoints alone and predicts the pose of the subgoal's object
+camera image (96×96 crop) → a strided conv, then three 3×3 convs (~19×19 maps; FiLM-modulated by the subgoal's words,
+or with ``learner.query=entity`` by one entity's name, so "red box" and "blue box" attend to different pixels) →
+spatial-softmax keypoints → with proprioception and the text embedding, an MLP that emits an action chunk. A second head reads the keypoints alone and predicts the pose of the subgoal's object
 (world position and grasp-axis yaw), and optionally its target's position: an *auxiliary training target* (true
 poses recorded at collection) that shapes the keypoints; its estimate is also fed to the action head. No pose is
 ever an input.

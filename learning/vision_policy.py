@@ -142,7 +142,7 @@ def estimate_dataset(
     n = ds.frames.num_rows
     pos, yaw, tpos = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
     req = request_rows(ds)
-    objects, targets = row_roles(ds)
+    objects, targets = row_roles(req)
     state = {k: ds.column(FEATURE_PREFIX + k) for k in perception.state_keys}
     ep = ds.episodes.to_pydict()
     cams = [IMAGE_PREFIX + c for c in perception.cameras]
@@ -297,15 +297,23 @@ class VisionPolicyActor(LearnedActor):
         net = actor_net(config)
         return cls(net, config, load_weights(net, tensors, where), horizon, perception)
 
-    def estimate(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, dict[str, np.ndarray]]:
+    @staticmethod
+    def roles(request: Any) -> tuple[str, str | None, str | None]:
+        """The request's text (its subgoal's, else the instruction) and the object and target the subgoal acts on."""
+        text = request.subgoal.text if request.subgoal is not None else request.instruction
+        obj, target = F.roles(text if request.subgoal is not None else None, [s.text for s in request.plan], request.subgoal_index)
+        return text, obj, target
+
+    def estimate(
+        self, request: Any, roles: tuple[str, str | None, str | None] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, dict[str, np.ndarray]]:
         """(position (1, 3), yaw (1,)) the perception sees for the subgoal's object, its target's position (1, 3) or
-        None, and the request's proprioception."""
+        None, and the request's proprioception (``roles``: :meth:`roles` of the request, if already known)."""
         obs = request.observation
         V.check_inputs(obs, self.state_keys, self.cameras, "actor.checkpoint")
         p = self.perception
         images = np.concatenate([V.crop(np.asarray(obs[c])[None], p.crop) for c in self.cameras], axis=1)
-        text = request.subgoal.text if request.subgoal is not None else request.instruction
-        obj, target = F.roles(text if request.subgoal is not None else None, [s.text for s in request.plan], request.subgoal_index)
+        text, obj, target = roles or self.roles(request)
         state = {k: np.asarray(obs[k])[None] for k in set(self.state_keys) | set(p.state_keys)}
         index, chunks = np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal])
         try:
@@ -319,9 +327,8 @@ class VisionPolicyActor(LearnedActor):
         import torch
 
         t0 = time.perf_counter()
-        pos, yaw, tpos, seen = self.estimate(request)
-        text = request.subgoal.text if request.subgoal is not None else request.instruction
-        obj, target = F.roles(text if request.subgoal is not None else None, [s.text for s in request.plan], request.subgoal_index)
+        text, obj, target = roles = self.roles(request)
+        pos, yaw, tpos, seen = self.estimate(request, roles)
         if obj is not None:
             seen.update({f"{obj}/{k}": v for k, v in readings(pos, yaw).items()})
         if target is not None and tpos is not None:

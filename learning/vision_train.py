@@ -82,15 +82,13 @@ def decode_images(ds: LeRobotDataset, cameras: list[str], episodes: np.ndarray, 
     return out
 
 
-def row_roles(ds: LeRobotDataset) -> tuple[list[str | None], list[str | None]]:
-    """Each frame's subgoal object and target names (:func:`learning.features.roles` of its request)."""
-    subgoals = [ds.tasks[i] for i in ds.frames.column("task_index").to_numpy()]
-    plans = ds.frames.column("request.plan").to_pylist()
-    index = ds.frames.column("request.subgoal_index").to_numpy().tolist()
+def row_roles(req: dict[str, Any]) -> tuple[list[str | None], list[str | None]]:
+    """Each frame's subgoal object and target names (:func:`learning.features.roles`), from the dataset's request
+    fields (:func:`learning.samples.request_rows`)."""
     memo: dict[tuple[str, str, int], tuple[str | None, str | None]] = {}
     objects: list[str | None] = []
     targets: list[str | None] = []
-    for key in zip(plans, subgoals, index):
+    for key in zip(req["plan"], req["subgoal"], req["subgoal_index"].tolist()):
         if key not in memo:
             memo[key] = F.roles(key[1], json.loads(key[0]), key[2])
         objects.append(memo[key][0])
@@ -109,9 +107,9 @@ def entity_targets(ds: LeRobotDataset) -> tuple[list[str], np.ndarray, np.ndarra
     n = ds.frames.num_rows
     aux, found = np.zeros((len(names), n, V.AUX_DIM), np.float32), np.zeros((n, len(names)), bool)
     for e, name in enumerate(names):
-        pos, yaw = ds.column(f"{PRIVILEGED_PREFIX}{name}/position"), ds.column(f"{PRIVILEGED_PREFIX}{name}/yaw")
-        found[:, e] = ~(np.isnan(pos).any(1) | np.isnan(yaw.reshape(n, -1)).any(1))
-        aux[e, found[:, e]] = V.aux_targets(pos[found[:, e]], yaw.reshape(n, -1)[found[:, e], 0])
+        pos, yaw = ds.column(f"{PRIVILEGED_PREFIX}{name}/position"), ds.column(f"{PRIVILEGED_PREFIX}{name}/yaw").reshape(n)
+        found[:, e] = ~(np.isnan(pos).any(1) | np.isnan(yaw))
+        aux[e, found[:, e]] = V.aux_targets(pos[found[:, e]], yaw[found[:, e]])
     return names, aux, found
 
 
@@ -130,10 +128,12 @@ def aux_of(ds: LeRobotDataset) -> tuple[np.ndarray, np.ndarray]:
     Columns: the subgoal object's pose (:func:`learning.vision.aux_targets`), then its target's position; mask
     column 0 is the object's, 1 the target's (a subgoal such as ``lift brick`` names none).
     """
+    from learning.samples import request_rows
+
     n = ds.frames.num_rows
     aux, mask = np.zeros((n, V.AUX_DIM + V.TARGET_DIM), np.float32), np.zeros((n, 2), np.float32)
     groups: dict[tuple[str | None, str | None], list[int]] = {}
-    for i, key in enumerate(zip(*row_roles(ds))):
+    for i, key in enumerate(zip(*row_roles(request_rows(ds)))):
         groups.setdefault(key, []).append(i)
     cache: dict[str, np.ndarray] = {}
 
