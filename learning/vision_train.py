@@ -61,8 +61,7 @@ def refuse_poses(ds: LeRobotDataset, state_keys: list[str]) -> None:
 
 def episode_images(ds: LeRobotDataset, cameras: list[str], episode: int, box: list[int], margin: int) -> np.ndarray:
     """One episode's frames, cropped (with the shift margin): (frames, 3·cameras, h + 2m, w + 2m) uint8."""
-    ep = ds.episodes.to_pydict()
-    n = ep["dataset_to_index"][episode] - ep["dataset_from_index"][episode]
+    n = ds.episodes.column("dataset_to_index")[episode].as_py() - ds.episodes.column("dataset_from_index")[episode].as_py()
     parts = []
     for cam in cameras:
         frames = ds.video(cam, episode)
@@ -72,14 +71,22 @@ def episode_images(ds: LeRobotDataset, cameras: list[str], episode: int, box: li
     return np.concatenate(parts, axis=1)
 
 
-def decode_images(ds: LeRobotDataset, cameras: list[str], episodes: np.ndarray, box: list[int], margin: int) -> np.ndarray:
-    """Every chosen episode's frames at their dataset rows (zeros elsewhere): (N_frames, 3·cameras, h + 2m, w + 2m) uint8."""
+def decode_images(ds: LeRobotDataset, cameras: list[str], rows: np.ndarray, episode: np.ndarray, box: list[int], margin: int) -> np.ndarray:
+    """The frames of the dataset rows ``rows``, cropped: (len(rows), 3·cameras, h + 2m, w + 2m) uint8, row by row.
+    ``episode`` is each dataset row's episode index; each episode is decoded once."""
     h, w = box[2], box[3]
-    out = np.zeros((ds.frames.num_rows, 3 * len(cameras), h + 2 * margin, w + 2 * margin), dtype=np.uint8)
-    ep = ds.episodes.to_pydict()
-    for e in episodes.tolist():
-        out[ep["dataset_from_index"][e] : ep["dataset_to_index"][e]] = episode_images(ds, cameras, e, box, margin)
+    out = np.zeros((len(rows), 3 * len(cameras), h + 2 * margin, w + 2 * margin), dtype=np.uint8)
+    start = np.asarray(ds.episodes.column("dataset_from_index").to_pylist())
+    of = episode[rows]
+    for e in np.unique(of).tolist():
+        at = np.flatnonzero(of == e)
+        out[at] = episode_images(ds, cameras, e, box, margin)[rows[at] - start[e]]
     return out
+
+
+def strided(rows: np.ndarray, episode: np.ndarray, start: np.ndarray, stride: int) -> np.ndarray:
+    """The rows among ``rows`` that are every ``stride``-th frame of their episode (from its first)."""
+    return rows[(rows - start[episode[rows]]) % stride == 0] if stride > 1 else rows
 
 
 def row_roles(req: dict[str, Any]) -> tuple[list[str | None], list[str | None]]:
@@ -203,10 +210,20 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         aux_dim = V.AUX_DIM + (V.TARGET_DIM if learner.get("target") else 0)
         aux, found = aux_of(ds)
         aux, masks = aux[:, :aux_dim], aux_mask(found, aux_dim)
-    images = decode_images(ds, cameras, np.concatenate([train_eps, eval_eps]), box, margin)
-    log(f"samples: {len(s.feats)} frames, {images.shape[1:]} images ({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s")
-    train_rows = s.rows(train_eps)
-    eval_rows = s.rows(eval_eps)
+    stride = int(1 if learner.get("frame_stride") is None else learner["frame_stride"])
+    if stride < 1:
+        raise ConfigError("learner.frame_stride", f"{stride}: must be 1 (every frame) or more")
+    start = np.asarray(ds.episodes.column("dataset_from_index").to_pylist())
+    train_rows = strided(s.rows(train_eps), s.episode, start, stride)
+    eval_rows = strided(s.rows(eval_eps), s.episode, start, stride)
+    used = np.concatenate([train_rows, eval_rows])
+    slot = np.full(len(s.feats), -1, dtype=np.int64)  # dataset row -> its decoded image
+    slot[used] = np.arange(len(used))
+    images = decode_images(ds, cameras, used, s.episode, box, margin)
+    log(
+        f"samples: {len(used)} of {len(s.feats)} frames (stride {stride}), {images.shape[1:]} images "
+        f"({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s"
+    )
     f_mean, f_std = s.feats[train_rows].mean(0), np.maximum(s.feats[train_rows].std(0), 1e-3)
     a_mean, a_std = s.actions[train_rows].mean(0), np.maximum(s.actions[train_rows].std(0), 1e-3)
     if query == "entity":
@@ -244,10 +261,11 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     ask_rng = np.random.default_rng(seed + 5)
 
     def batch_images(rows: np.ndarray, train: bool) -> torch.Tensor:
+        at = slot[rows]
         if not train or margin == 0:
-            return images_t[torch.from_numpy(rows), :, margin : margin + h, margin : margin + w]
+            return images_t[torch.from_numpy(at), :, margin : margin + h, margin : margin + w]
         dy, dx = shift_rng.integers(0, 2 * margin + 1, size=(2, len(rows)))  # random shift (DrQ-style)
-        return torch.stack([images_t[r, :, y : y + h, x : x + w] for r, y, x in zip(rows.tolist(), dy.tolist(), dx.tolist())])
+        return torch.stack([images_t[r, :, y : y + h, x : x + w] for r, y, x in zip(at.tolist(), dy.tolist(), dx.tolist())])
 
     def forward(rows: np.ndarray, train: bool, text: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         r = torch.from_numpy(rows)

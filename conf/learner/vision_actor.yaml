@@ -22,6 +22,8 @@ target: true          # the auxiliary head also estimates the subgoal's target p
                       # a vision policy on this perception fills its target slot with it (false: the object only)
 query: subgoal        # what the text the feature maps are conditioned on names: the subgoal (an actor, and a perception);
                       # entity: one entity's name, asked about each in turn (a perception for learner=vision_policy only)
+frame_stride: 1       # k > 1: train on every k-th frame of each episode only (memory: two cameras' decoded 104x104 crops
+                      # take 65 KB a frame, 9.7 GB for 157k frames; neighbouring frames are near-duplicates)
 eval_every: 500
 checkpoint_every: 250
 eval_rows: 1024       # held-out frames per evaluation

@@ -445,3 +445,23 @@ def test_yuv444p_videos_keep_the_colour_of_a_small_object(vision_run: Path, visi
     brick = (raw[..., 0] > 150) & (raw[..., 1] < 80)
     err = {d: np.abs(open_dataset(d).video(cam, 0).astype(int) - raw)[brick].mean() for d in (vision_dataset, tmp_path / "444")}
     assert err[tmp_path / "444"] < 8 < err[vision_dataset], err
+
+
+def test_a_frame_stride_trains_on_every_kth_frame_of_each_episode(vision_dataset: Path, tmp_path: Path) -> None:
+    """learner.frame_stride=k keeps frames 0, k, 2k, ... of each episode (and decodes only those); 0 is refused."""
+    from engine import ConfigError
+    from learning.lerobot import open_dataset
+    from learning.train import train
+    from learning.vision_train import vision_job
+
+    ds = open_dataset(vision_dataset)
+    full = vision_job({**TINY_VISION, "frame_stride": 1}, str(vision_dataset), 0, lambda m: None)
+    job = vision_job({**TINY_VISION, "frame_stride": 3}, str(vision_dataset), 0, lambda m: None)
+    offset = ds.frames.column("frame_index").to_numpy()
+    for rows, every in ((job.train_rows, full.train_rows), (job.eval_rows, full.eval_rows)):
+        assert len(rows) and (offset[rows] % 3 == 0).all()
+        np.testing.assert_array_equal(rows, every[offset[every] % 3 == 0])
+    train({**TINY_VISION, "frame_stride": 3}, str(vision_dataset), tmp_path / "run", seed=0, progress=False, log=lambda m: None)
+    assert json.loads((tmp_path / "run" / "checkpoint" / "config.json").read_text())["train_frames"] == len(job.train_rows)
+    with pytest.raises(ConfigError, match=r"learner.frame_stride"):
+        vision_job({**TINY_VISION, "frame_stride": 0}, str(vision_dataset), 0, lambda m: None)
