@@ -18,6 +18,8 @@ import os
 import shutil
 import sys
 import time
+import zipfile
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 from engine import ConfigError
 from engine.app.cli import CONFIG
 from learning import lerobot as lr
-from learning.record import load_recording
+from learning.record import array_headers, load_recording
 from skills.memory import MEMORY_KINDS
 
 BUILD_CONFIG = {**CONFIG, "config_name": "dataset"}
@@ -50,27 +52,43 @@ def find_recordings(runs: list[str]) -> list[Path]:
     return out
 
 
-def _load(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _unreadable(path: Path, e: Exception) -> ConfigError:
+    return ConfigError(
+        str(path), f"recording: unreadable ({str(e).splitlines()[0][:100]})", hint="delete it and collect that episode again"
+    )
+
+
+def _load(path: Path, keys: Collection[str] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     try:
-        return load_recording(path)
-    except (OSError, ValueError, KeyError, EOFError) as e:
-        raise ConfigError(
-            str(path), f"recording: unreadable ({str(e).splitlines()[0][:100]})", hint="delete it and collect that episode again"
-        ) from None
+        return load_recording(path, keys)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise _unreadable(path, e) from None
+
+
+def _is_camera(key: str, shape: tuple[int, ...], dtype: np.dtype) -> bool:
+    """A recording's camera frames are its ``frame/obs/*`` arrays that are images (N, H, W, 3) uint8."""
+    return key.startswith("frame/obs/") and dtype == np.uint8 and len(shape) == 4
 
 
 def camera_frames(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """A recording's camera frames by dataset key: the ``frame/obs/*`` arrays that are images (N, H, W, 3) uint8."""
-    return {
-        lr.IMAGE_PREFIX + k[len("frame/obs/") :]: v
-        for k, v in arrays.items()
-        if k.startswith("frame/obs/") and v.dtype == np.uint8 and v.ndim == 4
-    }
+    """A recording's camera frames by dataset key."""
+    return {lr.IMAGE_PREFIX + k[len("frame/obs/") :]: v for k, v in arrays.items() if _is_camera(k, v.shape, v.dtype)}
+
+
+def camera_shapes(path: Path) -> dict[str, tuple[int, ...]]:
+    """A recording's cameras by recording key (``frame/obs/front_close``): their frames' shape, from the headers alone."""
+    try:
+        headers = array_headers(path)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise _unreadable(path, e) from None
+    return {k: shape for k, (shape, dtype) in headers.items() if _is_camera(k, shape, dtype)}
 
 
 def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = True) -> lr.Episode:
-    """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered)."""
-    meta, arrays = _load(path)
+    """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered), its
+    camera frames left unread (:func:`camera_shapes` names them, :func:`camera_frames` reads them)."""
+    cams = camera_shapes(path)
+    meta, arrays = _load(path, [k for k in array_headers(path) if k not in cams])
     requests = meta.get("requests")
     if requests is None:
         raise ConfigError(str(path), "meta.requests: missing")
@@ -82,9 +100,8 @@ def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = 
     if n and (which.min() < 0 or which.max() >= len(requests)):
         raise ConfigError(str(path), "frame/request: refers to a request the recording lacks")
     columns: dict[str, np.ndarray] = {"action": arrays["frame/action"].astype(np.float32)}
-    images = camera_frames(arrays)
     for key, value in arrays.items():
-        if key.startswith("frame/obs/") and lr.IMAGE_PREFIX + key[len("frame/obs/") :] not in images:
+        if key.startswith("frame/obs/"):
             columns[lr.FEATURE_PREFIX + key[len("frame/obs/") :]] = value.reshape(n, -1).astype(np.float32)
     for key, value in arrays.items():  # true object poses of a vision run: training targets, not request fields
         if key.startswith("frame/privileged/"):
@@ -136,7 +153,7 @@ def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = 
         rows.sort(key=lambda r: r["timestamp"])
     info = {k: v for k, v in meta.items() if k != "requests"}
     info["source"] = str(path)
-    return lr.Episode(columns=columns, images=images, meta=info, tasks=tasks, strings=strings, language=rows)
+    return lr.Episode(columns=columns, meta=info, tasks=tasks, strings=strings, language=rows)
 
 
 def memory_rows(columns: dict[str, np.ndarray], kinds: dict[str, str], fps: int) -> list[dict[str, Any]]:
@@ -201,13 +218,12 @@ def build(
     with columns as bar:
         job = bar.add_task("read recordings", total=len(paths))
         for p in paths:
-            ep = episode_from_recording(p, fps, language, memory)
-            cameras.update({k: tuple(v.shape[1:]) for k, v in ep.images.items()})
-            # the frames are read again, one episode at a time, when its videos are written: a camera dataset's
-            # frames do not fit in memory at once (1,200 two-camera episodes at 128x128: 15 GB)
-            episode_cameras.append(list(ep.images))
-            ep.images = {}
-            episodes.append(ep)
+            # the camera frames are read when the episode's videos are written, one episode at a time: a camera
+            # dataset's frames do not fit in memory at once (1,200 two-camera episodes at 128x128: 15 GB)
+            shapes = {lr.IMAGE_PREFIX + k[len("frame/obs/") :]: tuple(v[1:]) for k, v in camera_shapes(p).items()}
+            cameras.update(shapes)
+            episode_cameras.append(list(shapes))
+            episodes.append(episode_from_recording(p, fps, language, memory))
             bar.advance(job)
     dims: dict[str, int] = {}
     for ep in episodes:
@@ -281,7 +297,8 @@ def build(
                 "meta/episodes/chunk_index": 0,
                 "meta/episodes/file_index": 0,
             }
-            frames_of = camera_frames(_load(Path(ep.meta["source"]))[1]) if episode_cameras[i] else {}
+            source = Path(ep.meta["source"])
+            frames_of = camera_frames(_load(source, ["frame/obs/" + c[len(lr.IMAGE_PREFIX) :] for c in episode_cameras[i]])[1])
             for cam in episode_cameras[i]:
                 frames = frames_of[cam]
                 rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)

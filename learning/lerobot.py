@@ -62,10 +62,10 @@ def persistent_row_type() -> pa.StructType:
 
 @dataclass
 class Episode:
-    """One episode's frames, ready to write: columns by name (numpy), images by camera, and metadata."""
+    """One episode's frames, ready to write: columns by name (numpy) and metadata (its camera frames are written
+    to videos straight from its recording, one episode at a time)."""
 
     columns: dict[str, np.ndarray]
-    images: dict[str, np.ndarray]
     meta: dict[str, Any]
     tasks: list[str]  # per frame: the subgoal text (the frame's task)
     strings: dict[str, list[str]]  # per-frame string columns (request.*)

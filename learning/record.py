@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping
+import zipfile
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -191,9 +192,23 @@ def _data(observation: Any) -> Mapping[str, np.ndarray]:
     return getattr(observation, "data", observation)  # an Observation (stamped) or a plain mapping
 
 
-def load_recording(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read a recording back: (metadata with the request list, arrays by name)."""
+def load_recording(path: str | Path, keys: Collection[str] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read a recording back: (metadata with the request list, arrays by name); with ``keys``, those arrays only
+    (each array is decompressed on its own: leaving the camera frames out skips most of the work)."""
     with np.load(Path(path), allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
+        arrays = {k: z[k] for k in z.files if keys is None or k in keys or k == "meta"}
     meta = json.loads(str(arrays.pop("meta")))
     return meta, arrays
+
+
+def array_headers(path: str | Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Each array of a recording by name: its shape and dtype, read from its header alone (no data is decompressed)."""
+    out = {}
+    with zipfile.ZipFile(Path(path)) as z:
+        for name in z.namelist():
+            with z.open(name) as f:
+                version = np.lib.format.read_magic(f)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read(f)
+            out[name.removesuffix(".npy")] = (shape, dtype)
+    return out

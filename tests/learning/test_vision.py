@@ -465,3 +465,30 @@ def test_a_frame_stride_trains_on_every_kth_frame_of_each_episode(vision_dataset
     assert json.loads((tmp_path / "run" / "checkpoint" / "config.json").read_text())["train_frames"] == len(job.train_rows)
     with pytest.raises(ConfigError, match=r"learner.frame_stride"):
         vision_job({**TINY_VISION, "frame_stride": 0}, str(vision_dataset), 0, lambda m: None)
+
+
+def test_recordings_are_compressed_and_the_builder_reads_their_camera_frames_once(
+    vision_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A recording's arrays are deflated (camera frames shrink ~5x), their headers give every shape without reading
+    the data, and a build decompresses each episode's camera frames once, when its videos are written."""
+    import zipfile
+
+    from learning import build as B
+    from learning.record import array_headers, load_recording
+
+    recordings = sorted((vision_run / "recordings").glob("*.npz"))
+    with zipfile.ZipFile(recordings[0]) as z:
+        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
+    _, arrays = load_recording(recordings[0])
+    headers = array_headers(recordings[0])
+    assert {k: (v.shape, v.dtype) for k, v in arrays.items()} == {k: h for k, h in headers.items() if k != "meta"}
+    cameras = sorted(B.camera_shapes(recordings[0]))
+    assert cameras == ["frame/obs/front_close"] and headers[cameras[0]][0][1:] == (64, 64, 3)
+
+    reads: list[tuple[str, list[str]]] = []
+    real = B.load_recording
+    monkeypatch.setattr(B, "load_recording", lambda p, keys=None: reads.append((Path(p).name, list(keys or arrays))) or real(p, keys))
+    B.build([str(vision_run)], tmp_path / "ds", progress=False, log=lambda m: None)
+    for rec in recordings:
+        assert [keys for name, keys in reads if name == rec.name and cameras[0] in keys] == [cameras]
