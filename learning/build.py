@@ -75,20 +75,22 @@ def camera_frames(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {lr.IMAGE_PREFIX + k[len("frame/obs/") :]: v for k, v in arrays.items() if _is_camera(k, v.shape, v.dtype)}
 
 
-def camera_shapes(path: Path) -> dict[str, tuple[int, ...]]:
-    """A recording's cameras by recording key (``frame/obs/front_close``): their frames' shape, from the headers alone."""
+def _headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     try:
-        headers = array_headers(path)
+        return array_headers(path)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         raise _unreadable(path, e) from None
-    return {k: shape for k, (shape, dtype) in headers.items() if _is_camera(k, shape, dtype)}
+
+
+def camera_shapes(path: Path) -> dict[str, tuple[int, ...]]:
+    """A recording's cameras by recording key (``frame/obs/front_close``): their frames' shape, from the headers alone."""
+    return {k: shape for k, (shape, dtype) in _headers(path).items() if _is_camera(k, shape, dtype)}
 
 
 def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = True) -> lr.Episode:
     """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered), its
     camera frames left unread (:func:`camera_shapes` names them, :func:`camera_frames` reads them)."""
-    cams = camera_shapes(path)
-    meta, arrays = _load(path, [k for k in array_headers(path) if k not in cams])
+    meta, arrays = _load(path, [k for k, (shape, dtype) in _headers(path).items() if not _is_camera(k, shape, dtype)])
     requests = meta.get("requests")
     if requests is None:
         raise ConfigError(str(path), "meta.requests: missing")
@@ -297,8 +299,8 @@ def build(
                 "meta/episodes/chunk_index": 0,
                 "meta/episodes/file_index": 0,
             }
-            source = Path(ep.meta["source"])
-            frames_of = camera_frames(_load(source, ["frame/obs/" + c[len(lr.IMAGE_PREFIX) :] for c in episode_cameras[i]])[1])
+            keys = ["frame/obs/" + c[len(lr.IMAGE_PREFIX) :] for c in episode_cameras[i]]
+            frames_of = camera_frames(_load(Path(ep.meta["source"]), keys)[1]) if keys else {}
             for cam in episode_cameras[i]:
                 frames = frames_of[cam]
                 rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
