@@ -2,7 +2,7 @@
 
     nice -n 10 .venv/bin/python benchmarks/learning_eval.py --checkpoint DIR/checkpoint \
         --tasks lift_brick put_box_in_zone --seeds 50 --start 100000 --variants default skip_on_budget \
-        --out benchmarks/results/learning_features.md
+        --out benchmarks/results/learning_features.md [--jobs 2]
 
 Each episode is what ``esk run actor=learned actor.checkpoint=DIR task=T seed=S`` runs (rule scheduler, oracle
 verifier, template planner, no privileged state for the actor). Variants are config overrides (``VARIANTS``);
@@ -20,6 +20,8 @@ import statistics
 import sys
 import time
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +152,7 @@ def main() -> None:
     p.add_argument("--note", default="", help="a line under the title (dataset, training)")
     p.add_argument("--override", nargs="*", default=[], help="extra config overrides for every run")
     p.add_argument("--task-checkpoint", default=None, help="the whole-task actor for the no_subtask variant")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes, one (task, variant) each at a time")
     args = p.parse_args()
     load_all()
     cfg = json.loads((Path(args.checkpoint) / "config.json").read_text())
@@ -163,15 +166,26 @@ def main() -> None:
         results = [
             r for r in json.loads(args.out.with_suffix(".json").read_text()) if r["seeds"] == [args.start, args.start + args.seeds - 1]
         ]
-    for task in args.tasks:
-        for variant in args.variants:
-            if any(r["task"] == task and r["variant"] == variant for r in results):
-                continue
-            ckpt = args.task_checkpoint if variant.startswith("no_subtask") and args.task_checkpoint else args.checkpoint
-            r = run_task(ckpt, task, variant, range(args.start, args.start + args.seeds), args.override)
-            results.append(r)
-            print(f"{task} {variant}: {r['successes']}/{r['episodes']} ({r['wall_s']}s)", flush=True)
-            write(results, args.out, header)
+    runs = [(t, v) for t in args.tasks for v in args.variants]
+    todo = [(t, v) for t, v in runs if not any(r["task"] == t and r["variant"] == v for r in results)]
+    seeds = range(args.start, args.start + args.seeds)
+
+    def ckpt(variant: str) -> str:
+        return args.task_checkpoint if variant.startswith("no_subtask") and args.task_checkpoint else args.checkpoint
+
+    def done(r: dict[str, Any]) -> None:
+        results.append(r)
+        results.sort(key=lambda x: runs.index((x["task"], x["variant"])) if (x["task"], x["variant"]) in runs else len(runs))
+        print(f"{r['task']} {r['variant']}: {r['successes']}/{r['episodes']} ({r['wall_s']}s)", flush=True)
+        write(results, args.out, header)
+
+    if args.jobs > 1:  # (task, variant) runs in worker processes, each written as it ends
+        with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn"), initializer=load_all) as pool:
+            for f in as_completed([pool.submit(run_task, ckpt(v), t, v, seeds, args.override) for t, v in todo]):
+                done(f.result())
+    else:
+        for t, v in todo:
+            done(run_task(ckpt(v), t, v, seeds, args.override))
 
 
 if __name__ == "__main__":
