@@ -189,6 +189,20 @@ def _remembered(name: str, center: np.ndarray, kind: str, regions: dict[str, np.
     return f"{name} is at {where}"
 
 
+def _written(out: Path) -> dict[int, dict[str, Any]]:
+    """The episodes table an earlier build of ``out`` wrote, by episode index ({} if none: a first or killed build)."""
+    try:
+        return {r["episode_index"]: r for r in pq.read_table(out / lr.EPISODES_PATH.format(chunk_index=0, file_index=0)).to_pylist()}
+    except (OSError, pa.ArrowException, KeyError):
+        return {}
+
+
+def _camera_stats(row: dict[str, Any], camera: str) -> dict[str, Any] | None:
+    """A camera's per-episode statistics as an earlier build wrote them in the episodes table, or None."""
+    stats = {k[len(f"stats/{camera}/") :]: v for k, v in row.items() if k.startswith(f"stats/{camera}/") and v is not None}
+    return stats if "count" in stats and "mean" in stats else None
+
+
 def build(
     runs: list[str],
     out: str | Path,
@@ -209,6 +223,7 @@ def build(
     paths = find_recordings(runs)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    earlier = _written(out)
     for stale in ("meta", "data"):  # rewritten from the recordings every time; videos are kept (resume)
         shutil.rmtree(out / stale, ignore_errors=True)
     episodes: list[lr.Episode] = []
@@ -299,13 +314,26 @@ def build(
                 "meta/episodes/chunk_index": 0,
                 "meta/episodes/file_index": 0,
             }
-            keys = ["frame/obs/" + c[len(lr.IMAGE_PREFIX) :] for c in episode_cameras[i]]
+            # an episode's video is kept where the same recording wrote it (or, after a killed build, where nothing says
+            # otherwise), and its camera frames are read only for a video to write or statistics not kept with it
+            before = earlier.get(i, {})
+            rels = {
+                c: lr.VIDEO_PATH.format(video_key=c, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
+                for c in episode_cameras[i]
+            }
+            same = before.get("source", ep.meta["source"]) == ep.meta["source"] and before.get("length", ep.length) == ep.length
+            kept = {c for c, rel in rels.items() if same and (out / rel).is_file()}
+            cam_stats = {c: _camera_stats(before, c) for c in kept}
+            keys = ["frame/obs/" + c[len(lr.IMAGE_PREFIX) :] for c in rels if cam_stats.get(c) is None]
             frames_of = camera_frames(_load(Path(ep.meta["source"]), keys)[1]) if keys else {}
-            for cam in episode_cameras[i]:
-                frames = frames_of[cam]
-                rel = lr.VIDEO_PATH.format(video_key=cam, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
-                if not (out / rel).is_file():
-                    lr.write_video(out / rel, frames, fps, codec, pix_fmt)
+            for cam, rel in rels.items():
+                if cam not in kept:
+                    lr.write_video(out / rel, frames_of[cam], fps, codec, pix_fmt)
+                if cam_stats.get(cam) is None:
+                    frames = frames_of[cam]
+                    cam_stats[cam] = lr.stats_of(frames[:: max(1, len(frames) // 10)])
+                stats_parts[cam].append(cam_stats[cam])
+                row.update({f"stats/{cam}/{stat}": value for stat, value in cam_stats[cam].items()})
                 row.update(
                     {
                         f"videos/{cam}/chunk_index": i // lr.CHUNKS_SIZE,
@@ -314,7 +342,6 @@ def build(
                         f"videos/{cam}/to_timestamp": ep.length / fps,
                     }
                 )
-                stats_parts[cam].append(lr.stats_of(frames[:: max(1, len(frames) // 10)]))
             for key in float_keys:
                 if key in ep.columns:
                     s = lr.stats_of(ep.columns[key])

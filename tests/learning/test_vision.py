@@ -492,3 +492,38 @@ def test_recordings_are_compressed_and_the_builder_reads_their_camera_frames_onc
     B.build([str(vision_run)], tmp_path / "ds", progress=False, log=lambda m: None)
     for rec in recordings:
         assert [keys for name, keys in reads if name == rec.name and cameras[0] in keys] == [cameras]
+
+
+def test_a_rebuild_keeps_each_episodes_video_only_where_the_same_recording_wrote_it(
+    vision_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Building again into the same dir reads no camera frame (the videos and their per-episode statistics, kept in
+    the episodes table as lerobot writes them, are reused) and gives the same dataset; with the runs in another order
+    each episode's video is written again from its own recording."""
+    import shutil
+
+    from learning import build as B
+    from learning.lerobot import open_dataset
+
+    runs = []
+    for i, rec in enumerate(sorted((vision_run / "recordings").glob("*.npz"))):
+        (tmp_path / f"run{i}" / "recordings").mkdir(parents=True)
+        shutil.copy(rec, tmp_path / f"run{i}" / "recordings" / rec.name)
+        runs.append(str(tmp_path / f"run{i}"))
+    reads: list[list[str]] = []
+    real = B.load_recording
+    monkeypatch.setattr(B, "load_recording", lambda p, keys=None: reads.append(list(keys or [])) or real(p, keys))
+
+    def build(order: list[str]) -> tuple[int, dict[str, Any], list[int]]:
+        reads.clear()
+        B.build(order, tmp_path / "ds", progress=False, log=lambda m: None)
+        ds = open_dataset(tmp_path / "ds")
+        frames = [len(ds.video("observation.images.front_close", e)) for e in range(ds.episodes.num_rows)]
+        return sum("frame/obs/front_close" in k for k in reads), json.loads((tmp_path / "ds/meta/stats.json").read_text()), frames
+
+    first = build(runs)
+    assert first[0] == 2
+    again = build(runs)
+    assert again[0] == 0 and again[1] == first[1] and again[2] == first[2]
+    swapped = build(runs[::-1])
+    assert swapped[0] == 2 and swapped[2] == first[2][::-1]
