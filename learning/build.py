@@ -82,15 +82,21 @@ def _headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
         raise _unreadable(path, e) from None
 
 
+def _cameras(headers: dict[str, tuple[tuple[int, ...], np.dtype]]) -> dict[str, tuple[int, ...]]:
+    return {k: shape for k, (shape, dtype) in headers.items() if _is_camera(k, shape, dtype)}
+
+
 def camera_shapes(path: Path) -> dict[str, tuple[int, ...]]:
     """A recording's cameras by recording key (``frame/obs/front_close``): their frames' shape, from the headers alone."""
-    return {k: shape for k, (shape, dtype) in _headers(path).items() if _is_camera(k, shape, dtype)}
+    return _cameras(_headers(path))
 
 
 def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = True) -> lr.Episode:
     """One recording → an :class:`~learning.lerobot.Episode` (frames carry the request their chunk answered), its
-    camera frames left unread (:func:`camera_shapes` names them, :func:`camera_frames` reads them)."""
-    meta, arrays = _load(path, [k for k, (shape, dtype) in _headers(path).items() if not _is_camera(k, shape, dtype)])
+    camera frames left unread (``Episode.cameras`` names them, :func:`camera_frames` reads them)."""
+    headers = _headers(path)
+    cams = _cameras(headers)
+    meta, arrays = _load(path, [k for k in headers if k not in cams])
     requests = meta.get("requests")
     if requests is None:
         raise ConfigError(str(path), "meta.requests: missing")
@@ -155,7 +161,8 @@ def episode_from_recording(path: Path, fps: int, language: bool, memory: bool = 
         rows.sort(key=lambda r: r["timestamp"])
     info = {k: v for k, v in meta.items() if k != "requests"}
     info["source"] = str(path)
-    return lr.Episode(columns=columns, meta=info, tasks=tasks, strings=strings, language=rows)
+    cameras = {lr.IMAGE_PREFIX + k[len("frame/obs/") :]: tuple(v[1:]) for k, v in cams.items()}
+    return lr.Episode(columns=columns, meta=info, tasks=tasks, strings=strings, language=rows, cameras=cameras)
 
 
 def memory_rows(columns: dict[str, np.ndarray], kinds: dict[str, str], fps: int) -> list[dict[str, Any]]:
@@ -231,16 +238,13 @@ def build(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), disable=progress is False
     )
     cameras: dict[str, tuple[int, ...]] = {}
-    episode_cameras: list[list[str]] = []
     with columns as bar:
         job = bar.add_task("read recordings", total=len(paths))
         for p in paths:
             # the camera frames are read when the episode's videos are written, one episode at a time: a camera
             # dataset's frames do not fit in memory at once (1,200 two-camera episodes at 128x128: 15 GB)
-            shapes = {lr.IMAGE_PREFIX + k[len("frame/obs/") :]: tuple(v[1:]) for k, v in camera_shapes(p).items()}
-            cameras.update(shapes)
-            episode_cameras.append(list(shapes))
             episodes.append(episode_from_recording(p, fps, language, memory))
+            cameras.update(episodes[-1].cameras)
             bar.advance(job)
     dims: dict[str, int] = {}
     for ep in episodes:
@@ -318,8 +322,7 @@ def build(
             # otherwise), and its camera frames are read only for a video to write or statistics not kept with it
             before = earlier.get(i, {})
             rels = {
-                c: lr.VIDEO_PATH.format(video_key=c, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE)
-                for c in episode_cameras[i]
+                c: lr.VIDEO_PATH.format(video_key=c, chunk_index=i // lr.CHUNKS_SIZE, file_index=i % lr.CHUNKS_SIZE) for c in ep.cameras
             }
             same = before.get("source", ep.meta["source"]) == ep.meta["source"] and before.get("length", ep.length) == ep.length
             kept = {c for c, rel in rels.items() if same and (out / rel).is_file()}

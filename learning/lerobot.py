@@ -69,6 +69,7 @@ class Episode:
     meta: dict[str, Any]
     tasks: list[str]  # per frame: the subgoal text (the frame's task)
     strings: dict[str, list[str]]  # per-frame string columns (request.*)
+    cameras: dict[str, tuple[int, ...]]  # dataset key -> one frame's shape (H, W, 3)
     language: list[dict[str, Any]] | None = None
 
     @property

@@ -71,12 +71,13 @@ def episode_images(ds: LeRobotDataset, cameras: list[str], episode: int, box: li
     return np.concatenate(parts, axis=1)
 
 
-def decode_images(ds: LeRobotDataset, cameras: list[str], rows: np.ndarray, episode: np.ndarray, box: list[int], margin: int) -> np.ndarray:
+def decode_images(
+    ds: LeRobotDataset, cameras: list[str], rows: np.ndarray, episode: np.ndarray, start: np.ndarray, box: list[int], margin: int
+) -> np.ndarray:
     """The frames of the dataset rows ``rows``, cropped: (len(rows), 3·cameras, h + 2m, w + 2m) uint8, row by row.
-    ``episode`` is each dataset row's episode index; each episode is decoded once."""
+    ``episode`` is each dataset row's episode index, ``start`` each episode's first row; each episode is decoded once."""
     h, w = box[2], box[3]
     out = np.zeros((len(rows), 3 * len(cameras), h + 2 * margin, w + 2 * margin), dtype=np.uint8)
-    start = np.asarray(ds.episodes.column("dataset_from_index").to_pylist())
     of = episode[rows]
     for e in np.unique(of).tolist():
         at = np.flatnonzero(of == e)
@@ -219,7 +220,7 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     used = np.concatenate([train_rows, eval_rows])
     slot = np.full(len(s.feats), -1, dtype=np.int64)  # dataset row -> its decoded image
     slot[used] = np.arange(len(used))
-    images = decode_images(ds, cameras, used, s.episode, box, margin)
+    images = decode_images(ds, cameras, used, s.episode, start, box, margin)
     log(
         f"samples: {len(used)} of {len(s.feats)} frames (stride {stride}), {images.shape[1:]} images "
         f"({images.nbytes / 2**20:.0f} MiB), {time.perf_counter() - t0:.1f}s"
