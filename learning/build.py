@@ -396,6 +396,8 @@ def build(
             "state_keys": [k[len(lr.FEATURE_PREFIX) :] for k in state_keys],
             "action_spec": action_spec,
             "language": language,
+            # names no sensor reports, which the loop (or a vision actor) remembers: a cue's zone, an object's start
+            "memory": sorted({n for ep in episodes for n, k in ep.meta.get("entity_kinds", {}).items() if k in MEMORY_KINDS}),
             "built_s": round(time.perf_counter() - t0, 2),
             "runs": [str(r) for r in runs],
         },

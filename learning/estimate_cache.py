@@ -6,7 +6,8 @@ retrained with other settings, holds the same episodes again; with a cache only 
 
 An entry is one episode's estimates, a ``.npz`` (read with ``allow_pickle=False``) under the perception's digest (a
 hash of its weights and config), named by the episode's digest: its length, task, subgoal texts, proprioception and
-actions (the trajectory the camera frames were rendered from) and the dataset's video settings. Nothing of a
+actions (the trajectory the camera frames were rendered from), the dataset's video settings and the memory names
+whose estimates are the first frame's. Nothing of a
 dataset's episode index goes into the name, so the same episode found in two datasets is estimated once. An entry
 that cannot be read, or whose length is not the episode's, is estimated again and overwritten.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +46,22 @@ class EstimateCache:
         self.hits = 0
 
     @staticmethod
-    def episode_key(info: dict[str, Any], task: str | None, lo: int, hi: int, columns: dict[str, np.ndarray], subgoals: list[str]) -> str:
+    def episode_key(
+        info: dict[str, Any],
+        task: str | None,
+        lo: int,
+        hi: int,
+        columns: dict[str, np.ndarray],
+        subgoals: list[str],
+        remembered: Sequence[str] = (),
+    ) -> str:
         """The digest of one episode (dataset rows ``lo:hi`` of ``columns``, whole-dataset arrays; ``subgoals``, each
-        row's subgoal text), its task and the dataset's video settings (``info``: its meta/info.json)."""
+        row's subgoal text), its task, the dataset's video settings (``info``: its meta/info.json) and the names whose
+        estimate is the episode's first frame's (``remembered``: memory names; none leaves the digest as it was)."""
         videos = {k: f for k, f in info["features"].items() if f.get("dtype") == "video"}
         h = hashlib.sha256(json.dumps([hi - lo, task, videos], sort_keys=True, default=str).encode())
+        if remembered:
+            h.update(json.dumps(sorted(remembered)).encode())
         h.update("\n".join(subgoals[lo:hi]).encode())
         for name in sorted(columns):
             h.update(np.ascontiguousarray(columns[name][lo:hi]).tobytes())

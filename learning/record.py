@@ -9,8 +9,9 @@ sensors lack: what the loop remembered). Nothing is re-derived from privileged s
 
 When the env's observations carry no object poses (``env.vision=true``, ``prop_features`` off), each frame also
 records the objects' true poses (``frame/privileged/<object>/position``, ``.../yaw``) and the regions' centres
-(``frame/privileged/<region>/position``, yaw 0: a reach target, a zone) from ``env.world()``: *training targets
-only* (a vision actor's auxiliary pose loss), never part of a request or a model input.
+(``frame/privileged/<region>/position``, yaw 0: a reach target, a zone, a remembered place, the zone a memory alias
+stands for) from ``env.world()``: *training targets only* (a vision actor's auxiliary pose loss), never part of a
+request or a model input.
 """
 
 from __future__ import annotations
@@ -175,13 +176,15 @@ class RecordingEnv:
 
 
 def privileged_targets(world: Any) -> dict[str, np.ndarray]:
-    """Each object's true position and yaw now, and each region's centre with yaw 0 (training targets of a vision
-    actor's auxiliary loss; never an input)."""
+    """Each object's true position and yaw now, each region's centre with yaw 0 (a remembered place, ``box_start``,
+    is a region), and each memory alias's (``cued_zone``) as the region it stands for: training targets of a vision
+    actor's auxiliary loss, never an input."""
     out: dict[str, np.ndarray] = {}
     for name, body in sorted(world.objects.items()):
         out[f"{name}/position"] = np.asarray(body.pos, dtype=np.float32).reshape(3)
         out[f"{name}/yaw"] = np.asarray([body.yaw], dtype=np.float32)
-    for name, region in sorted(world.regions.items()):
+    regions = {**world.regions, **{alias: world.regions[r] for alias, r in getattr(world, "aliases", {}).items() if r in world.regions}}
+    for name, region in sorted(regions.items()):
         if name not in world.objects:
             out[f"{name}/position"] = np.asarray(region.center, dtype=np.float32).reshape(3)
             out[f"{name}/yaw"] = np.zeros(1, dtype=np.float32)

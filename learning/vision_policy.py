@@ -18,11 +18,17 @@ Two stages, each trained on what it is given when deployed:
 The deployed actor's inputs are those of any vision actor: camera image(s), proprioception, subgoal text, its index
 and chunks spent, task name (:func:`learning.vision.check_inputs` refuses anything else). The pose estimate never
 leaves the actor. The checkpoint is self-contained: the perception's weights travel in it (``perception.*``).
+
+*Memory*: a name no later frame shows (``cued_zone``, the zone a cue lit for a few steps; ``box_start``, where the box
+was; the dataset's ``memory`` names, :mod:`skills.memory`) is asked of an entity-query perception once, on the
+episode's first request, and that estimate is kept for the episode (:meth:`VisionPolicyActor.reset` forgets it). The
+head is trained on the same: each episode's estimate of such a name is the perception's answer on its first frame.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -129,12 +135,36 @@ def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
     return {"position": np.asarray(position, dtype=np.float64).reshape(-1, 3), "orientation": quat}
 
 
+def remembered(
+    perception: Perception,
+    images: np.ndarray,
+    state: dict[str, np.ndarray],
+    names: Collection[str],
+    tasks: Any,
+    subgoal_index: np.ndarray,
+    chunks: np.ndarray,
+) -> dict[str, tuple[np.ndarray, float]]:
+    """What an episode remembers of its memory ``names``: each one's (position (3,), yaw) as the perception answers
+    it on one frame (``images`` (1, ...), the episode's first), asked by name."""
+    out: dict[str, tuple[np.ndarray, float]] = {}
+    for name in sorted(names):
+        est = perception._ask(images, state, [name], list(tasks), subgoal_index, chunks)
+        out[name] = (est[0, :3], float(np.arctan2(est[0, 3], est[0, 4]) / 2.0))
+    return out
+
+
 def estimate_dataset(
-    perception: Perception, ds: Any, episodes: np.ndarray, log: Any, cache: str | Path | None = None
+    perception: Perception,
+    ds: Any,
+    episodes: np.ndarray,
+    log: Any,
+    cache: str | Path | None = None,
+    memory: Collection[str] = (),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The perception's estimates (object position, yaw, target position) for every frame of ``episodes`` (zeros
     elsewhere, and for the target where the perception estimates none), one episode decoded at a time; with
-    ``cache`` (a dir, :mod:`learning.estimate_cache`), episodes estimated before are read from it instead."""
+    ``cache`` (a dir, :mod:`learning.estimate_cache`), episodes estimated before are read from it instead. A
+    ``memory`` name's estimate is its episode's first frame's, wherever the episode names it (:func:`remembered`)."""
     from learning.estimate_cache import EstimateCache
     from learning.samples import request_rows
     from learning.vision_train import episode_images, row_roles
@@ -152,12 +182,15 @@ def estimate_dataset(
     for i, e in enumerate(episodes.tolist()):
         lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
         task = ep["task_name"][e] if "task_name" in ep else None
-        key = store.episode_key(ds.info, task, lo, hi, trajectory, req["subgoal"]) if store else ""
+        names = sorted(set(memory) & set(objects[lo:hi]) | set(memory) & set(targets[lo:hi]))
+        key = store.episode_key(ds.info, task, lo, hi, trajectory, req["subgoal"], names) if store else ""
         kept = store.get(key, hi - lo) if store else None
         if kept is not None:
             pos[lo:hi], yaw[lo:hi], tpos[lo:hi] = kept
             continue
         images = episode_images(ds, cams, e, perception.crop, 0)
+        first = [req[k][lo : lo + 1] for k in ("task", "subgoal_index", "chunks_on_subgoal")]
+        kept_of = remembered(perception, images[:1], {k: v[lo : lo + 1] for k, v in state.items()}, names, *first)
         for a in range(lo, hi, 256):
             b = min(a + 256, hi)
             pos[a:b], yaw[a:b], t = perception.estimate(
@@ -172,6 +205,10 @@ def estimate_dataset(
             )
             if t is not None:
                 tpos[a:b] = t
+        for name, (p, y) in kept_of.items():  # a remembered name: its first frame's estimate, all episode long
+            rows = lo + np.flatnonzero(np.asarray(objects[lo:hi], dtype=object) == name)
+            pos[rows], yaw[rows] = p, y
+            tpos[lo + np.flatnonzero(np.asarray(targets[lo:hi], dtype=object) == name)] = p
         if store:
             store.put(key, (pos[lo:hi], yaw[lo:hi], tpos[lo:hi]))
         if (i + 1) % 50 == 0:
@@ -213,15 +250,18 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     vocab = vocabulary(ds)
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     t0 = time.perf_counter()
-    pos, yaw, tpos = estimate_dataset(perception, ds, np.concatenate([train_eps, eval_eps]), log, learner.get("estimate_cache"))
+    # memory names (the dataset's) are remembered by an entity-query perception only: asked by name on the first frame
+    memory = sorted(ds.info.get("embodiedskills", {}).get("memory") or []) if perception.query == "entity" else []
+    episodes = np.concatenate([train_eps, eval_eps])
+    pos, yaw, tpos = estimate_dataset(perception, ds, episodes, log, learner.get("estimate_cache"), memory)
     truth, found = aux_of(ds)
     seen = found[:, 0]
-    unseen = np.intersect1d(perception.config.get("eval_episodes", []), np.concatenate([train_eps, eval_eps]))  # the perception's held-out
+    unseen = np.intersect1d(perception.config.get("eval_episodes", []), episodes)  # the perception's held-out
     rows = np.flatnonzero(np.isin(ds.frames.column("episode_index").to_numpy(), unseen))
     rows = rows[seen[rows] > 0]
     err_mm = float(1000 * np.median(np.linalg.norm(pos[rows, :2] - truth[rows, :2], axis=1))) if len(rows) else float("nan")
     log(
-        f"perception: estimated {len(train_eps) + len(eval_eps)} episodes in {time.perf_counter() - t0:.0f}s; "
+        f"perception: estimated {len(episodes)} episodes in {time.perf_counter() - t0:.0f}s; "
         f"xy error {err_mm:.1f} mm (median over the {len(unseen)} episodes the perception held out)"
     )
     rng = np.random.default_rng(seed + 3)
@@ -259,6 +299,7 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         "image_shape": list(perception.config["image_shape"]),
         "perception": perception.config,
         "perception_xy_mm_median": err_mm,
+        "memory": memory,
         "train_frames": len(train_rows),
     }
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
@@ -283,6 +324,12 @@ class VisionPolicyActor(LearnedActor):
         super().__init__(net, config, norm, horizon)
         self.perception = perception
         self.cameras = perception.cameras
+        self.memory = set(config.get("memory") or [])  # names remembered from the episode's first request
+        self._remembered: dict[str, tuple[np.ndarray, float]] | None = None
+
+    def reset(self, seed: int) -> None:
+        """A new episode (the loop calls this before its first request): forget what the last one remembered."""
+        self._remembered = None
 
     @classmethod
     def from_checkpoint(cls, tensors: dict[str, Any], config: dict[str, Any], path: Path, *, horizon: int, env: Any) -> VisionPolicyActor:
@@ -317,9 +364,16 @@ class VisionPolicyActor(LearnedActor):
         state = {k: np.asarray(obs[k])[None] for k in set(self.state_keys) | set(p.state_keys)}
         index, chunks = np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal])
         try:
+            if self._remembered is None:  # the episode's first request: what no later one will show
+                names = self.memory & {a for sub in (*request.plan, request.subgoal) if sub is not None for a in sub.args}
+                self._remembered = remembered(p, images, state, names, [request.task], index, chunks)
             pos, yaw, tpos = p.estimate(images, state, [text], [request.task], index, chunks, [obj], [target])
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
+        if obj in self._remembered:
+            pos, yaw = self._remembered[obj][0][None], np.array([self._remembered[obj][1]])
+        if target in self._remembered:
+            tpos = self._remembered[target][0][None]
         return pos, yaw, tpos, state
 
     def act(self, request: Any) -> np.ndarray:

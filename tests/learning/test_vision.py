@@ -216,18 +216,23 @@ def test_vision_policy_reads_the_perceptions_estimate_and_runs_without_poses(
     assert all({k for k in obs if not k.startswith(PROPRIO)} == {"front_close"} for obs in seen)
 
 
-@pytest.fixture(scope="module")
-def zone_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Two put_box_in_zone episodes with camera images (seeds 0, 1): subgoals with an object and a target."""
+def _camera_dataset(tmp_path_factory: pytest.TempPathFactory, task: str) -> Path:
+    """Two expert episodes of ``task`` with camera images (seeds 0, 1), built into a dataset."""
     from engine import compose, validate_config
     from learning.build import build
     from learning.collect import collect
 
-    out = tmp_path_factory.mktemp("zone")
-    resolved = compose(["task=put_box_in_zone", "run.episodes=2", "seed=0", *VISION_ENV])
+    out = tmp_path_factory.mktemp(task)
+    resolved = compose([f"task={task}", "run.episodes=2", "seed=0", *VISION_ENV])
     collect(validate_config(resolved), resolved, out / "run", log=lambda m: None)
     build([str(out / "run")], out / "ds", progress=False, log=lambda m: None)
     return out / "ds"
+
+
+@pytest.fixture(scope="module")
+def zone_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two put_box_in_zone episodes with camera images (seeds 0, 1): subgoals with an object and a target."""
+    return _camera_dataset(tmp_path_factory, "put_box_in_zone")
 
 
 POLICY = {**TINY_VISION, "kind": "vision_policy", "layers": 2, "pose_noise": 0.003, "yaw_noise": 0.05, "noise_copies": 2}
@@ -527,3 +532,99 @@ def test_a_rebuild_keeps_each_episodes_video_only_where_the_same_recording_wrote
     assert again[0] == 0 and again[1] == first[1] and again[2] == first[2]
     swapped = build(runs[::-1])
     assert swapped[0] == 2 and swapped[2] == first[2][::-1]
+
+
+@pytest.fixture(scope="module")
+def cued_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """cued_zone seeds 0 and 1 with camera images (a blue cue, then a red one), recorded with the expert."""
+    return _camera_dataset(tmp_path_factory, "cued_zone")
+
+
+def test_a_vision_policy_remembers_what_its_first_request_showed(
+    cued_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """cued_zone: the cue is lit only for the first steps, and a vision request carries no remembered zone (the loop
+    remembers from poses). The zone the cue stands for is a training target; the vision policy asks its perception
+    about `cued_zone` once, on the episode's first request, and keeps that answer (its head is trained on the same:
+    each episode's first frame's answer), until the next episode."""
+    from engine.types import ActRequest, Plan
+    from learning import features as F
+    from learning import vision_policy as VP
+    from learning.actor import LearnedActor
+    from learning.lerobot import open_dataset
+    from learning.samples import request_rows
+    from learning.train import train
+    from learning.vision_train import episode_images, row_roles
+
+    ds = open_dataset(cued_dataset)
+    assert ds.info["embodiedskills"]["memory"] == ["cued_zone"]
+    assert not [k for k in ds.info["features"] if k.startswith("observation.features.cued_zone")]  # never an input
+    ep = ds.episodes.to_pydict()
+    box, zone = ds.column("privileged.box/position"), ds.column("privileged.cued_zone/position")
+    for e in range(2):  # the zone the cue stood for, every frame: where the expert left the box
+        lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
+        assert ep["success"][e] and np.ptp(zone[lo:hi], axis=0).max() == 0.0
+        assert np.abs(box[hi - 1, :2] - zone[lo, :2]).max() < 0.05
+    assert zone[0, 0] > 0 > zone[ep["dataset_from_index"][1], 0]  # seed 0 blue (right), seed 1 red (left)
+
+    train({**TINY_VISION, "query": "entity"}, str(cued_dataset), tmp_path / "perception", seed=0, progress=False, log=lambda m: None)
+    perception = VP.Perception.load(tmp_path / "perception" / "checkpoint")
+    assert "cued_zone" in perception.config["entities"]
+    req = request_rows(ds)
+    _, targets = row_roles(req)
+    _, _, tpos = VP.estimate_dataset(perception, ds, np.arange(2), lambda m: None, memory=["cued_zone"])
+    state = {k: ds.column(f"observation.features.{k}") for k in perception.state_keys}
+    for e in range(2):
+        lo, hi = ep["dataset_from_index"][e], ep["dataset_to_index"][e]
+        images = episode_images(ds, [f"observation.images.{c}" for c in perception.cameras], e, perception.crop, 0)
+        first = perception._ask(
+            images[:1],
+            {k: v[lo : lo + 1] for k, v in state.items()},
+            ["cued_zone"],
+            req["task"][lo : lo + 1],
+            req["subgoal_index"][lo : lo + 1],
+            req["chunks_on_subgoal"][lo : lo + 1],
+        )[0, :3]
+        rows = lo + np.flatnonzero(np.asarray(targets[lo:hi], dtype=object) == "cued_zone")
+        assert len(rows) and np.abs(tpos[rows] - first).max() < 1e-9
+    _, _, plain = VP.estimate_dataset(perception, ds, np.arange(2), lambda m: None)
+    assert np.abs(plain[rows] - plain[rows[0]]).max() > 0  # asked on each frame, the answer would change
+
+    policy = {**POLICY, "query": "entity", "perception": str(tmp_path / "perception" / "checkpoint")}
+    train(policy, str(cued_dataset), tmp_path / "policy", seed=0, progress=False, log=lambda m: None)
+    actor = LearnedActor.load(tmp_path / "policy" / "checkpoint")
+    assert isinstance(actor, VP.VisionPolicyActor) and actor.memory == {"cued_zone"}
+    asked: list[list[str]] = []
+    ask = VP.Perception._ask
+    monkeypatch.setattr(
+        VP.Perception, "_ask", lambda self, images, state, texts, *a: asked.append(list(texts)) or ask(self, images, state, texts, *a)
+    )
+    encoded: list[dict[str, Any]] = []
+    encode = F.encode
+    monkeypatch.setattr(F, "encode", lambda obs, *a: encoded.append(dict(obs)) or encode(obs, *a))
+    plan = Plan.from_texts(["approach box", "carry box to cued_zone"])
+    proprio = {k: ds.column(f"observation.features.{k}")[0] for k in actor.state_keys}
+    rng = np.random.default_rng(0)
+
+    def act(sub: Any) -> np.ndarray:
+        frame = rng.integers(0, 255, (64, 64, 3), dtype=np.uint8)  # each request shows another picture
+        actor.act(
+            ActRequest(
+                "put the box in the zone whose colour the cue showed",
+                sub,
+                {**proprio, "front_close": frame},
+                16,
+                plan=plan.subgoals,
+                task="cued_zone",
+            )
+        )
+        return encoded[-1].get("cued_zone/position")
+
+    actor.reset(0)
+    assert act(plan.subgoals[0]) is None and asked == [["cued_zone"], ["box"]]  # remembered before the cue goes dark
+    kept = [act(plan.subgoals[1]) for _ in range(3)]
+    assert all(np.array_equal(k, kept[0]) for k in kept) and asked.count(["cued_zone"]) == 4  # asked, never read
+    np.testing.assert_allclose(kept[0][0], actor._remembered["cued_zone"][0])
+    actor.reset(1)
+    act(plan.subgoals[1])
+    assert not np.array_equal(encoded[-1]["cued_zone/position"], kept[0])  # a new episode remembers its own first picture
