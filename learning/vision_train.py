@@ -90,6 +90,15 @@ def strided(rows: np.ndarray, episode: np.ndarray, start: np.ndarray, stride: in
     return rows[(rows - start[episode[rows]]) % stride == 0] if stride > 1 else rows
 
 
+def remembered_frames(found: np.ndarray, memory: np.ndarray, episode: np.ndarray, start: np.ndarray, first: int) -> np.ndarray:
+    """Keep a memory name's true pose (``found[:, memory]``, in place) on the ``first`` frames of each episode only,
+    and return the rows that keep one. A memory name (the cue's zone, the box's start) is asked of the episode's
+    first frame when deployed: later frames no longer show it (the cue is dark, the box has moved)."""
+    early = np.arange(len(episode)) - start[episode] < first
+    found[~early[:, None] & np.isin(np.arange(found.shape[1]), memory)[None]] = False
+    return np.flatnonzero(found[:, memory].any(1))
+
+
 def row_roles(req: dict[str, Any]) -> tuple[list[str | None], list[str | None]]:
     """Each frame's subgoal object and target names (:func:`learning.features.roles`), from the dataset's request
     fields (:func:`learning.samples.request_rows`)."""
@@ -217,6 +226,16 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     start = np.asarray(ds.episodes.column("dataset_from_index").to_pylist())
     train_rows = strided(s.rows(train_eps), s.episode, start, stride)
     eval_rows = strided(s.rows(eval_eps), s.episode, start, stride)
+    first = int(1 if learner.get("memory_frames") is None else learner["memory_frames"])
+    if first < 1:
+        raise ConfigError("learner.memory_frames", f"{first}: must be 1 (the first frame) or more")
+    memory = [n for n in ds.info.get("embodiedskills", {}).get("memory") or [] if query == "entity" and n in names]
+    mem_at = np.asarray([names.index(n) for n in memory], dtype=np.int64)  # the memory names' entity indices
+    if len(mem_at):  # their first frames, whatever the stride
+        shown = remembered_frames(ent_found, mem_at, s.episode, start, first)
+        train_rows, eval_rows = (
+            np.union1d(r, np.intersect1d(s.rows(e), shown)) for r, e in ((train_rows, train_eps), (eval_rows, eval_eps))
+        )
     used = np.concatenate([train_rows, eval_rows])
     slot = np.full(len(s.feats), -1, dtype=np.int64)  # dataset row -> its decoded image
     slot[used] = np.arange(len(used))
@@ -252,7 +271,7 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         "aux_weight": float(learner["aux_weight"]),
         "aux_dim": aux_dim,
         "query": query,
-        **({"entities": names} if query == "entity" else {}),
+        **({"entities": names, "memory": memory, "memory_frames": first} if query == "entity" else {}),
         "train_frames": len(train_rows),
     }
     images_t, feats_t = torch.from_numpy(images), torch.from_numpy(feats)
@@ -277,7 +296,11 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         evaluation, the frame index picks one, so each evaluation asks the same questions)."""
         have = ent_found[rows]
         if train:
-            return np.argmax(ask_rng.random(have.shape) * have, axis=1)
+            pick = np.argmax(ask_rng.random(have.shape) * have, axis=1)
+            if len(mem_at):  # a frame that shows a memory name is asked about it: few frames do
+                mem = have[:, mem_at]
+                pick = np.where(mem.any(1), mem_at[np.argmax(ask_rng.random(mem.shape) * mem, axis=1)], pick)
+            return pick
         rank = rows % np.maximum(have.sum(1), 1)
         return np.argmax(np.cumsum(have, axis=1) > rank[:, None], axis=1)
 

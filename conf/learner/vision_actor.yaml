@@ -24,6 +24,9 @@ query: subgoal        # what the text the feature maps are conditioned on names:
                       # entity: one entity's name, asked about each in turn (a perception for learner=vision_policy only)
 frame_stride: 1       # k > 1: train on every k-th frame of each episode only (memory: two cameras' decoded 104x104 crops
                       # take 65 KB a frame, 9.7 GB for 157k frames; neighbouring frames are near-duplicates)
+memory_frames: 4      # query=entity: a memory name (the dataset's `memory`: cued_zone, box_start) is trained and evaluated
+                      # on each episode's first k frames only, kept whatever the stride (deployed, it is asked of the
+                      # first frame; cued_zone's cue is lit for 8 steps): k at most the steps the cue is lit
 eval_every: 500
 checkpoint_every: 250
 eval_rows: 1024       # held-out frames per evaluation

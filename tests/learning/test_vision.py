@@ -628,3 +628,40 @@ def test_a_vision_policy_remembers_what_its_first_request_showed(
     actor.reset(1)
     act(plan.subgoals[1])
     assert not np.array_equal(encoded[-1]["cued_zone/position"], kept[0])  # a new episode remembers its own first picture
+
+
+def test_a_perception_learns_a_memory_name_from_the_first_frames_only(cued_dataset: Path) -> None:
+    """`cued_zone` is asked of an episode's first frame when deployed (the cue is dark after a few steps): an
+    entity-query perception is trained and evaluated on it over each episode's first learner.memory_frames frames
+    only, those frames kept whatever the stride, and a frame that shows it is asked about it; 0 frames is refused."""
+    import torch
+
+    from engine import ConfigError
+    from learning.lerobot import open_dataset
+    from learning.train import vocabulary
+    from learning.vision_train import remembered_frames, vision_job
+
+    found = np.ones((6, 2), bool)  # two episodes of three frames; entity 1 a memory name
+    kept = remembered_frames(found, np.array([1]), np.array([0, 0, 0, 1, 1, 1]), np.array([0, 3]), 2)
+    np.testing.assert_array_equal(kept, [0, 1, 3, 4])
+    assert found[:, 0].all() and found[:, 1].tolist() == [True, True, False, True, True, False]
+
+    ds = open_dataset(cued_dataset)
+    offset = ds.frames.column("frame_index").to_numpy()
+    learner = {**TINY_VISION, "query": "entity", "frame_stride": 5, "memory_frames": 3, "eval_fraction": 0.5}
+    job = vision_job(learner, str(cued_dataset), 0, lambda m: None)
+    assert job.config["memory"] == ["cued_zone"] and job.config["memory_frames"] == 3
+    for rows in (job.train_rows, job.eval_rows):
+        assert sorted(set(offset[rows][offset[rows] < 5].tolist())) == [0, 1, 2]  # the first three, then every 5th
+        assert (offset[rows][offset[rows] >= 5] % 5 == 0).all()
+    asked: list[torch.Tensor] = []
+    forward = job.net.forward
+    job.net.forward = lambda images, feats, text, task: asked.append(text) or forward(images, feats, text, task)
+    first = job.train_rows[offset[job.train_rows] < 3]
+    job.loss_on(first, True)
+    cue = torch.from_numpy(vocabulary(ds).ids("cued_zone", 8))
+    assert all(torch.equal(t, cue) for t in asked[0])  # each of the first frames asked about the cue's zone
+    with torch.no_grad():
+        assert set(job.eval_metrics(job.eval_rows)) >= {"aux_xy_mm_median.cued_zone", "aux_xy_mm_median.box"}
+    with pytest.raises(ConfigError, match=r"learner.memory_frames"):
+        vision_job({**learner, "memory_frames": 0}, str(cued_dataset), 0, lambda m: None)
