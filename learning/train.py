@@ -17,7 +17,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -83,11 +83,12 @@ def split_episodes(ds: Any, learner: dict[str, Any], seed: int) -> tuple[np.ndar
     return np.sort(perm[n_eval:]), np.sort(perm[:n_eval])
 
 
-def vocabulary(ds: Any) -> Any:
-    """Words of the subgoal texts, task names and instructions of a dataset."""
+def vocabulary(ds: Any, names: Sequence[str] = ()) -> Any:
+    """Words of the subgoal texts, task names and instructions of a dataset, and of ``names`` (the entities an
+    entity-query perception is asked about: a zone no subgoal names is still asked for by its own words)."""
     from learning import features as F
 
-    words = {w for t in ds.tasks for w in F.words(t)}
+    words = {w for t in [*ds.tasks, *names] for w in F.words(t)}
     for col in ("request.task", "request.instruction"):
         words |= {w for t in set(ds.frames.column(col).to_pylist()) for w in F.words(t)}
     return F.Vocab(sorted(words))

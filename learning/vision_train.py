@@ -113,14 +113,19 @@ def row_roles(req: dict[str, Any]) -> tuple[list[str | None], list[str | None]]:
     return objects, targets
 
 
-def entity_targets(ds: LeRobotDataset) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """For ``learner.query=entity``: the entities the dataset recorded a true pose of, their auxiliary targets
-    (entities, N, AUX_DIM) (:func:`learning.vision.aux_targets`) and where each was recorded (N, entities)."""
-    names = sorted(
+def recorded_entities(ds: LeRobotDataset) -> list[str]:
+    """The entities the dataset recorded a true pose (position and yaw) of."""
+    return sorted(
         k[len(PRIVILEGED_PREFIX) : -len("/position")]
         for k in ds.info["features"]
         if k.startswith(PRIVILEGED_PREFIX) and k.endswith("/position") and f"{k[: -len('/position')]}/yaw" in ds.info["features"]
     )
+
+
+def entity_targets(ds: LeRobotDataset) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """For ``learner.query=entity``: the entities the dataset recorded a true pose of, their auxiliary targets
+    (entities, N, AUX_DIM) (:func:`learning.vision.aux_targets`) and where each was recorded (N, entities)."""
+    names = recorded_entities(ds)
     n = ds.frames.num_rows
     aux, found = np.zeros((len(names), n, V.AUX_DIM), np.float32), np.zeros((n, len(names)), bool)
     for e, name in enumerate(names):
@@ -203,7 +208,7 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     refuse_poses(ds, state_keys)
     cameras = cameras_of(ds, learner)
     box, margin = [int(v) for v in learner["crop"]], int(learner["shift"])
-    vocab = vocabulary(ds)
+    vocab = vocabulary(ds, recorded_entities(ds) if query == "entity" else ())
     s = build_samples(ds, state_keys, vocab)  # no pose columns: the entity slots stay empty
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     if query == "entity":

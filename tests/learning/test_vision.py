@@ -637,8 +637,8 @@ def test_a_perception_learns_a_memory_name_from_the_first_frames_only(cued_datas
     import torch
 
     from engine import ConfigError
+    from learning import features as F
     from learning.lerobot import open_dataset
-    from learning.train import vocabulary
     from learning.vision_train import remembered_frames, vision_job
 
     found = np.ones((6, 2), bool)  # two episodes of three frames; entity 1 a memory name
@@ -651,6 +651,8 @@ def test_a_perception_learns_a_memory_name_from_the_first_frames_only(cued_datas
     learner = {**TINY_VISION, "query": "entity", "frame_stride": 5, "memory_frames": 3, "eval_fraction": 0.5}
     job = vision_job(learner, str(cued_dataset), 0, lambda m: None)
     assert job.config["memory"] == ["cued_zone"] and job.config["memory_frames"] == 3
+    assert {"red", "blue"} <= set(job.config["vocab"])  # zones no subgoal names are asked for by their own words
+    assert not {"red", "blue"} & set(vision_job({**learner, "query": "subgoal"}, str(cued_dataset), 0, lambda m: None).config["vocab"])
     for rows in (job.train_rows, job.eval_rows):
         assert sorted(set(offset[rows][offset[rows] < 5].tolist())) == [0, 1, 2]  # the first three, then every 5th
         assert (offset[rows][offset[rows] >= 5] % 5 == 0).all()
@@ -659,7 +661,7 @@ def test_a_perception_learns_a_memory_name_from_the_first_frames_only(cued_datas
     job.net.forward = lambda images, feats, text, task: asked.append(text) or forward(images, feats, text, task)
     first = job.train_rows[offset[job.train_rows] < 3]
     job.loss_on(first, True)
-    cue = torch.from_numpy(vocabulary(ds).ids("cued_zone", 8))
+    cue = torch.from_numpy(F.Vocab(job.config["vocab"][2:]).ids("cued_zone", 8))
     assert all(torch.equal(t, cue) for t in asked[0])  # each of the first frames asked about the cue's zone
     with torch.no_grad():
         assert set(job.eval_metrics(job.eval_rows)) >= {"aux_xy_mm_median.cued_zone", "aux_xy_mm_median.box"}
