@@ -234,7 +234,7 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
     first = int(1 if learner.get("memory_frames") is None else learner["memory_frames"])
     if first < 1:
         raise ConfigError("learner.memory_frames", f"{first}: must be 1 (the first frame) or more")
-    memory = [n for n in ds.info.get("embodiedskills", {}).get("memory") or [] if query == "entity" and n in names]
+    memory = [n for n in ds.info.get("embodiedskills", {}).get("memory") or [] if n in names] if query == "entity" else []
     mem_at = np.asarray([names.index(n) for n in memory], dtype=np.int64)  # the memory names' entity indices
     if len(mem_at):  # their first frames, whatever the stride
         shown = remembered_frames(ent_found, mem_at, s.episode, start, first)
