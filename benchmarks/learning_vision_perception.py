@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 def main() -> None:
     from learning.lerobot import open_dataset
     from learning.samples import request_rows
-    from learning.vision_policy import Perception, estimate_dataset
+    from learning.vision_policy import Perception, estimate_dataset, memory_names
     from learning.vision_train import aux_of, row_roles
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -35,7 +35,7 @@ def main() -> None:
     ds = open_dataset(args.data)
     held = np.asarray(perception.config["eval_episodes"], dtype=np.int64)
     names = np.asarray(ds.episodes.to_pydict()["task_name"])
-    memory = sorted(ds.info.get("embodiedskills", {}).get("memory") or []) if perception.query == "entity" else []
+    memory = memory_names(perception, ds)
     pos, _, tpos = estimate_dataset(perception, ds, held, lambda m: None, memory=memory)
     truth, found = aux_of(ds)
     episode = ds.frames.column("episode_index").to_numpy()

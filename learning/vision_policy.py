@@ -135,6 +135,12 @@ def readings(position: np.ndarray, yaw: np.ndarray) -> dict[str, np.ndarray]:
     return {"position": np.asarray(position, dtype=np.float64).reshape(-1, 3), "orientation": quat}
 
 
+def memory_names(perception: Perception, ds: Any) -> list[str]:
+    """The dataset's memory names (``embodiedskills.memory``) the perception remembers from an episode's first
+    frame: an entity-query perception, asked by name, remembers them all; any other, none."""
+    return sorted(ds.info.get("embodiedskills", {}).get("memory") or []) if perception.query == "entity" else []
+
+
 def remembered(
     perception: Perception,
     images: np.ndarray,
@@ -250,8 +256,7 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     vocab = vocabulary(ds)
     train_eps, eval_eps = split_episodes(ds, learner, seed)
     t0 = time.perf_counter()
-    # memory names (the dataset's) are remembered by an entity-query perception only: asked by name on the first frame
-    memory = sorted(ds.info.get("embodiedskills", {}).get("memory") or []) if perception.query == "entity" else []
+    memory = memory_names(perception, ds)
     episodes = np.concatenate([train_eps, eval_eps])
     pos, yaw, tpos = estimate_dataset(perception, ds, episodes, log, learner.get("estimate_cache"), memory)
     truth, found = aux_of(ds)
