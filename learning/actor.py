@@ -62,30 +62,32 @@ class LearnedActor:
         if config.get("kind") == "vision_policy":
             from learning.vision_policy import VisionPolicyActor
 
-            return VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)  # type: ignore[return-value]
-        net = actor_net(config)
-        norm = load_weights(net, tensors, Path(path))
-        actor = cls(net, config, norm, horizon)
+            actor: LearnedActor = VisionPolicyActor.from_checkpoint(tensors, config, Path(path), horizon=horizon, env=env)
+        else:
+            net = actor_net(config)
+            actor = cls(net, config, load_weights(net, tensors, Path(path)), horizon)
         if config.get("waypoint"):
-            from learning.goal import VERSION
-
-            if config.get("goal_version") != VERSION:
-                raise ConfigError(
-                    str(Path(path) / ck.CONFIG),
-                    f"goal_version: {config.get('goal_version')!r}, this code reads hand goals of version {VERSION}",
-                    hint="retrain with esk train learner.waypoint=… (or deploy it with the commit that trained it)",
-                )
-            if env is None or not hasattr(env, "robot_model"):
-                raise ConfigError(
-                    str(Path(path) / ck.CONFIG),
-                    "waypoint: this actor drives the arm to a hand goal and needs the robot's kinematic model",
-                    hint="deploy it on a dm_control env",
-                )
-            from learning.goal import GOAL_VERBS, GoalController
-
-            actor.controller = GoalController(env.robot_model())
-            actor.goal_verbs = GOAL_VERBS if goal_verbs is None else {k: tuple(v) for k, v in goal_verbs.items()}
+            actor.follow_goals(Path(path) / ck.CONFIG, env, goal_verbs)
         return actor
+
+    def follow_goals(self, where: Path, env: Any, goal_verbs: dict[str, list[str]] | None) -> None:
+        """Drive the arm (and fingers) to the predicted hand goal on ``goal_verbs`` (null: :data:`learning.goal.GOAL_VERBS`)."""
+        from learning.goal import GOAL_VERBS, VERSION, GoalController
+
+        if self.config.get("goal_version") != VERSION:
+            raise ConfigError(
+                str(where),
+                f"goal_version: {self.config.get('goal_version')!r}, this code reads hand goals of version {VERSION}",
+                hint="retrain with esk train learner.waypoint=… (or deploy it with the commit that trained it)",
+            )
+        if env is None or not hasattr(env, "robot_model"):
+            raise ConfigError(
+                str(where),
+                "waypoint: this actor drives the arm to a hand goal and needs the robot's kinematic model",
+                hint="deploy it on a dm_control env",
+            )
+        self.controller = GoalController(env.robot_model())
+        self.goal_verbs = GOAL_VERBS if goal_verbs is None else {k: tuple(v) for k, v in goal_verbs.items()}
 
     def available(self) -> bool:
         """Weights are loaded."""
@@ -122,28 +124,34 @@ class LearnedActor:
 
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
-        import torch
 
         t0 = time.perf_counter()
         x, sub, task = self.features(request)
+        actions = self.chunk(request, x, sub, task)
+        self.seconds.append(time.perf_counter() - t0)
+        return actions
+
+    def chunk(self, request: Any, x: np.ndarray, sub: np.ndarray, task: np.ndarray) -> np.ndarray:
+        """The net's chunk for normalized features ``x``; where the subgoal's verb follows the hand goal, the arm
+        (and fingers) commands that take the hand there instead."""
+        import torch
+
         with torch.no_grad():
             chunk, goal = self.net.heads(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
         actions = to_chunk(chunk[0].numpy(), self.norm, request, self.horizon)
         parts = self.goal_parts(request)
-        if parts:
-            from learning.features import anchor_offset
+        if not parts:
+            return actions
+        from learning.features import anchor_offset
 
-            goal_now = goal[0].numpy() * self.norm["g_std"] + self.norm["g_mean"]
-            anchor = anchor_offset(x * self.norm["f_std"] + self.norm["f_mean"])[0]
-            if "arm" in parts:
-                actions[:, :6] = self.controller.arm_chunk(request.observation, goal_now, anchor, len(actions))
-            if "fingers" in parts:
-                actions[:, 6:] = self.controller.finger_chunk(request.observation, goal_now, len(actions))
-            spec = request.action_spec
-            if spec is not None:
-                actions = np.clip(actions, spec.minimum, spec.maximum)
-        self.seconds.append(time.perf_counter() - t0)
-        return actions
+        goal_now = goal[0].numpy() * self.norm["g_std"] + self.norm["g_mean"]
+        anchor = anchor_offset(x * self.norm["f_std"] + self.norm["f_mean"])[0]
+        if "arm" in parts:
+            actions[:, :6] = self.controller.arm_chunk(request.observation, goal_now, anchor, len(actions))
+        if "fingers" in parts:
+            actions[:, 6:] = self.controller.finger_chunk(request.observation, goal_now, len(actions))
+        spec = request.action_spec
+        return np.clip(actions, spec.minimum, spec.maximum) if spec is not None else actions
 
 
 def actor_net(config: dict[str, Any]) -> Any:

@@ -123,6 +123,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     ``learner.waypoint`` a hand goal (L1 on normalized numbers, :mod:`learning.goal`)."""
     import torch
 
+    from learning import features as F
     from learning.goal import GOAL_DIM
     from learning.goal import VERSION as GOAL_VERSION
     from learning.lerobot import open_dataset
@@ -149,7 +150,11 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
     lookahead = int(learner.get("waypoint") or 0)
-    goals = _goal_labels(ds, s, train_rows, lookahead) if lookahead else None
+
+    def anchor_of(rows: np.ndarray) -> np.ndarray:
+        return F.anchor_offset(s.feats[rows])
+
+    goals = goal_targets(ds, s.segment_end, train_rows, anchor_of, lookahead) if lookahead else None
     torch.manual_seed(seed)
     net = ActorNet(
         feats.shape[1],
@@ -182,7 +187,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         loss = masked_l1(chunk, labels, mask)
         if goals is None:
             return loss
-        return loss + (goal - torch.from_numpy((goals.labels(rows) - goals.mean) / goals.std)).abs().mean()
+        return loss + goal_l1(goal, goals, rows, anchor_of(rows))
 
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     if goals is not None:
@@ -191,16 +196,20 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
 
 
 @dataclass
-class _Goals:
-    """Hand-goal labels of ``learner.waypoint`` (:mod:`learning.goal`) and their normalization."""
+class Goals:
+    """Hand-goal labels of ``learner.waypoint`` (:mod:`learning.goal`) and their normalization: ``labels(rows,
+    anchor)``, ``anchor`` the rows' :func:`learning.features.anchor_offset` (of the features the net is given)."""
 
-    labels: Callable[[np.ndarray], np.ndarray]
+    labels: Callable[[np.ndarray, np.ndarray], np.ndarray]
     mean: np.ndarray
     std: np.ndarray
 
 
-def _goal_labels(ds: Any, s: Any, train_rows: np.ndarray, lookahead: int) -> _Goals:
-    from learning import features as F
+def goal_targets(
+    ds: Any, segment_end: np.ndarray, train_rows: np.ndarray, anchor_of: Callable[[np.ndarray], np.ndarray], lookahead: int
+) -> Goals:
+    """The hand-goal labels of a dataset's frames, normalized over (a sample of) the training rows, whose anchors
+    ``anchor_of(rows)`` gives."""
     from learning import goal as G
     from learning.lerobot import FEATURE_PREFIX
 
@@ -211,11 +220,19 @@ def _goal_labels(ds: Any, s: Any, train_rows: np.ndarray, lookahead: int) -> _Go
             "learner.waypoint", f"the dataset has no {e} reading to take hand goals from", hint="set learner.waypoint=0"
         ) from None
 
-    def labels(rows: np.ndarray) -> np.ndarray:
-        return G.goal_labels(hand, s.segment_end, rows, lookahead, F.anchor_offset(s.feats[rows]))
+    def labels(rows: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        return G.goal_labels(hand, segment_end, rows, lookahead, anchor)
 
-    sample = labels(train_rows[:: max(1, len(train_rows) // 200_000)])
-    return _Goals(labels, sample.mean(0), np.maximum(sample.std(0), 1e-3))
+    rows = train_rows[:: max(1, len(train_rows) // 200_000)]
+    sample = labels(rows, anchor_of(rows))
+    return Goals(labels, sample.mean(0), np.maximum(sample.std(0), 1e-3))
+
+
+def goal_l1(goal: Any, goals: Goals, rows: np.ndarray, anchor: np.ndarray) -> Any:
+    """Mean |predicted − labelled| hand goal of ``rows``, in normalized numbers."""
+    import torch
+
+    return (goal - torch.from_numpy((goals.labels(rows, anchor) - goals.mean) / goals.std)).abs().mean()
 
 
 def masked_l1(pred: Any, labels: np.ndarray, mask: np.ndarray) -> Any:

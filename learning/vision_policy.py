@@ -37,9 +37,11 @@ import numpy as np
 from engine import ConfigError, InfraFailure
 from learning import features as F
 from learning import vision as V
-from learning.actor import LearnedActor, actor_net, load_weights, to_chunk
+from learning.actor import LearnedActor, actor_net, load_weights
+from learning.goal import GOAL_DIM
+from learning.goal import VERSION as GOAL_VERSION
 from learning.lerobot import FEATURE_PREFIX, IMAGE_PREFIX
-from learning.train import Job, base_config, masked_l1, split_episodes, vocabulary
+from learning.train import Job, base_config, goal_l1, goal_targets, masked_l1, split_episodes, vocabulary
 
 PREFIX = "perception."
 
@@ -292,9 +294,13 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     feats_t = torch.from_numpy(np.stack([((f - f_mean) / f_std).astype(np.float32) for f in feats_by_copy]))
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
+    lookahead = int(learner.get("waypoint") or 0)
+    anchors = np.stack([F.anchor_offset(f) for f in feats_by_copy])  # each copy's: its goal is relative to its estimate
+    goals = goal_targets(ds, s.segment_end, train_rows, lambda rows: anchors[0, rows], lookahead) if lookahead else None
+    del feats_by_copy
     torch.manual_seed(seed)
     dims = {k: int(learner[k]) for k in ("hidden", "layers", "text_dim")}
-    net = ActorNet(feats_t.shape[2], len(vocab.tokens), D, H, **dims)
+    net = ActorNet(feats_t.shape[2], len(vocab.tokens), D, H, **dims, goal=GOAL_DIM if lookahead else 0)
     config = {
         **base_config("vision_policy", learner, ds, data, seed, vocab, train_eps, eval_eps),
         "action_dim": D,
@@ -306,20 +312,25 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         "perception_xy_mm_median": err_mm,
         "memory": memory,
         "train_frames": len(train_rows),
+        **({"waypoint": lookahead, "goal_version": GOAL_VERSION} if lookahead else {}),
     }
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
     pick = np.random.default_rng(seed + 4)
 
     def loss_on(rows: np.ndarray, train: bool) -> torch.Tensor:
         labels, mask = chunk_labels(actions, s.segment_end, rows, H)
-        copy = torch.from_numpy(pick.integers(0, copies, len(rows)) if train else np.zeros(len(rows), np.int64))
+        copy = pick.integers(0, copies, len(rows)) if train else np.zeros(len(rows), np.int64)
         r = torch.from_numpy(rows)
-        return masked_l1(net(feats_t[copy, r], sub_t[r], task_t[r]), labels, mask)
+        chunk, goal = net.heads(feats_t[torch.from_numpy(copy), r], sub_t[r], task_t[r])
+        loss = masked_l1(chunk, labels, mask)
+        return loss if goals is None else loss + goal_l1(goal, goals, rows, anchors[copy, rows])
 
     norm: dict[str, Any] = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
+    if goals is not None:
+        norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
     norm.update({f"{PREFIX}net.{k}": v.numpy() for k, v in perception.net.state_dict().items()})
     norm.update({f"{PREFIX}norm.{k}": v for k, v in perception.norm.items()})
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "perception"))
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "perception", "waypoint"))
 
 
 class VisionPolicyActor(LearnedActor):
@@ -383,7 +394,6 @@ class VisionPolicyActor(LearnedActor):
 
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
-        import torch
 
         t0 = time.perf_counter()
         text, obj, target = roles = self.roles(request)
@@ -397,9 +407,6 @@ class VisionPolicyActor(LearnedActor):
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
         x = ((x - self.norm["f_mean"]) / self.norm["f_std"]).astype(np.float32)
-        sub, task = self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None]
-        with torch.no_grad():
-            y = self.net(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
-        actions = to_chunk(y[0].numpy(), self.norm, request, self.horizon)
+        actions = self.chunk(request, x, self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None])
         self.seconds.append(time.perf_counter() - t0)
         return actions

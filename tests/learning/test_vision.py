@@ -216,6 +216,49 @@ def test_vision_policy_reads_the_perceptions_estimate_and_runs_without_poses(
     assert all({k for k in obs if not k.startswith(PROPRIO)} == {"front_close"} for obs in seen)
 
 
+def test_a_vision_policy_with_a_hand_goal_drives_the_arm_there(
+    vision_trained: Path, vision_dataset: Path, tmp_path: Path, collect_run: Any
+) -> None:
+    """learner.waypoint on the vision policy: the head also predicts where the hand should go, relative to the
+    perception's estimate, and on the goal verbs the arm follows it through the controller, as the features actor's."""
+    from engine import ConfigError
+    from learning import goal as G
+    from learning import vision_policy as VP
+    from learning.actor import LearnedActor
+    from learning.train import train
+
+    policy = {**POLICY, "waypoint": 16, "perception": str(vision_trained / "checkpoint")}
+    train(policy, str(vision_dataset), tmp_path / "p", progress=False, log=lambda m: None)
+    ckpt = tmp_path / "p" / "checkpoint"
+    cfg = json.loads((ckpt / "config.json").read_text())
+    assert cfg["kind"] == "vision_policy" and cfg["waypoint"] == 16 and cfg["goal_version"] == G.VERSION
+    with pytest.raises(ConfigError, match="kinematic model"):
+        LearnedActor.load(ckpt)  # no env: nothing to drive the arm with
+    arm: list[np.ndarray] = []
+    plan_arm = G.GoalController.arm_chunk
+    seen: list[Any] = []
+    act = VP.VisionPolicyActor.act
+
+    def spy(self: Any, request: Any) -> Any:
+        n = len(arm)
+        chunk = act(self, request)
+        seen.append((request.subgoal.verb, self.goal_parts(request), chunk, arm[n:], request.action_spec))
+        return chunk
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(G.GoalController, "arm_chunk", lambda self, *a: arm.append(plan_arm(self, *a)) or arm[-1])
+        mp.setattr(VP.VisionPolicyActor, "act", spy)
+        collect_run(
+            tmp_path / "r", ["task=lift_brick", "run.episodes=1", "seed=100000", "actor=learned", f"actor.checkpoint={ckpt}", *VISION_ENV]
+        )
+    assert seen and {verb for verb, *_ in seen} & set(G.GOAL_VERBS)
+    for verb, parts, chunk, planned, spec in seen:
+        assert parts == G.GOAL_VERBS.get(verb, ()) and chunk.shape == (16, 9)
+        assert len(planned) == ("arm" in parts)
+        if planned:  # the arm's commands are the controller's, clipped to the action bounds
+            np.testing.assert_allclose(chunk[:, :6], np.clip(planned[0], spec.minimum[:6], spec.maximum[:6]))
+
+
 def _camera_dataset(tmp_path_factory: pytest.TempPathFactory, task: str) -> Path:
     """Two expert episodes of ``task`` with camera images (seeds 0, 1), built into a dataset."""
     from engine import compose, validate_config
