@@ -53,6 +53,28 @@ def test_goal_labels_are_the_hand_pose_k_frames_on_and_never_cross_the_subgoal(d
     np.testing.assert_allclose(G.goal_pose(half_turn[0].astype(np.float64), pos[0], now, zero[0])[1], now, atol=1e-5)
 
 
+def test_the_anchor_survives_the_actors_normalization_round_trip() -> None:
+    """The actor reads the anchor back from de-normalized float32 features: a target's presence flag of 0 comes back a
+    few ulp above it (here 1.5e-8, with the flag's mean and std of a training set where 23% of the rows name a target,
+    put_box_in_zone beside cued_zone), and must still read as absent, or the goal is anchored at the hand."""
+    from learning import features as F
+
+    obs = {
+        "jaco_arm/jaco_hand/pinch_site_pos": np.array([[0.008, -0.047, 0.283]]),
+        "red_box/position": np.array([[-0.134, -0.004, 0.022]]),
+        "red_box/orientation": np.array([[1.0, 0.0, 0.0, 0.0]]),
+    }
+    raw = F.encode(obs, [], "red_box", None, np.zeros(1), np.zeros(1))
+    flag = raw.shape[1] - F.SLOT - F.EXTRA + 14  # the target slot's presence flag
+    mean, std = np.zeros(raw.shape[1], np.float32), np.ones(raw.shape[1], np.float32)
+    mean[flag], std[flag] = 0.22731675, 0.419084
+    back = ((raw - mean) / std).astype(np.float32) * std + mean
+    assert 0 < back[0, flag] < 1e-6
+    np.testing.assert_allclose(
+        F.anchor_offset(back)[0], obs["red_box/position"][0] - obs["jaco_arm/jaco_hand/pinch_site_pos"][0], atol=1e-6
+    )
+
+
 def test_the_controller_takes_the_hand_to_its_goal_reading_proprioception_only() -> None:
     from envs import make_env
     from learning.goal import GoalController
