@@ -13,7 +13,9 @@ Two stages, each trained on what it is given when deployed:
    the frozen perception's estimates of the training frames, with noise added (``learner.pose_noise``,
    ``learner.yaw_noise``; a share ``learner.outlier_fraction`` of the rows gets ``learner.outlier_noise``) so that
    it tolerates the larger errors of frames it has not seen: in closed loop, a lifted brick leaves the views the
-   perception was trained on and its estimate drifts by centimetres.
+   perception was trained on and its estimate drifts by centimetres. With ``learner.waypoint=K`` the head also
+   predicts the hand goal (:mod:`learning.goal`) relative to the estimate (each noisy copy's label relative to its own),
+   and the arm follows it on the goal verbs, as the features actor's does.
 
 The deployed actor's inputs are those of any vision actor: camera image(s), proprioception, subgoal text, its index
 and chunks spent, task name (:func:`learning.vision.check_inputs` refuses anything else). The pose estimate never
@@ -394,7 +396,6 @@ class VisionPolicyActor(LearnedActor):
 
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
-
         t0 = time.perf_counter()
         text, obj, target = roles = self.roles(request)
         pos, yaw, tpos, seen = self.estimate(request, roles)

@@ -3,6 +3,7 @@
 # copied into this checkpoint. The head trains on the frozen perception's estimates of the training frames, plus
 # `noise_copies - 1` noisy copies (pose_noise metres, yaw_noise radians) so it tolerates the errors of unseen frames.
 # Train on the same camera dataset as the perception; deploy like any vision actor (`env.vision=true`, `actor=learned`).
+# `waypoint: 16` (from conf/learner/actor.yaml, default 0) adds the hand goal, relative to the perception's estimate.
 defaults:
   - actor
   - _self_
