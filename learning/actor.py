@@ -124,7 +124,6 @@ class LearnedActor:
 
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
-
         t0 = time.perf_counter()
         x, sub, task = self.features(request)
         actions = self.chunk(request, x, sub, task)
