@@ -94,7 +94,17 @@ class LearnedActor:
         return True
 
     def features(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The model inputs for one request (the training code path, with a batch of one)."""
+        """The model inputs for one request (the training code path, with a batch of one): normalized features,
+        subgoal and task word ids."""
+        raw, sub, task = self.raw_features(request)
+        return self.normalized(raw), sub, task
+
+    def normalized(self, raw: np.ndarray) -> np.ndarray:
+        """Feature rows as the net reads them (the training set's mean and spread)."""
+        return ((raw - self.norm["f_mean"]) / self.norm["f_std"]).astype(np.float32)
+
+    def raw_features(self, request: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`features` before normalization."""
         from learning import features as F
 
         plan = [s.text for s in request.plan]
@@ -113,8 +123,7 @@ class LearnedActor:
             x = F.encode(obs, self.state_keys, obj, target, np.array([index]), np.array([chunks]))
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"learned actor: {e}") from None
-        x = (x - self.norm["f_mean"]) / self.norm["f_std"]
-        return x.astype(np.float32), self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None]
+        return x, self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None]
 
     def goal_parts(self, request: Any) -> tuple[str, ...]:
         """What follows the hand goal on this request: ``arm``, ``fingers``, both or neither (no goal head)."""
@@ -125,18 +134,17 @@ class LearnedActor:
     def act(self, request: Any) -> np.ndarray:
         """A chunk of ``min(request.horizon, model chunk)`` actions, clipped to the action bounds."""
         t0 = time.perf_counter()
-        x, sub, task = self.features(request)
-        actions = self.chunk(request, x, sub, task)
+        actions = self.chunk(request, *self.raw_features(request))
         self.seconds.append(time.perf_counter() - t0)
         return actions
 
-    def chunk(self, request: Any, x: np.ndarray, sub: np.ndarray, task: np.ndarray) -> np.ndarray:
-        """The net's chunk for normalized features ``x``; where the subgoal's verb follows the hand goal, the arm
-        (and fingers) commands that take the hand there instead."""
+    def chunk(self, request: Any, raw: np.ndarray, sub: np.ndarray, task: np.ndarray) -> np.ndarray:
+        """The net's chunk for feature rows ``raw`` (not normalized); where the subgoal's verb follows the hand goal,
+        the arm (and fingers) commands that take the hand there instead, anchored where ``raw`` says."""
         import torch
 
         with torch.no_grad():
-            chunk, goal = self.net.heads(torch.from_numpy(x), torch.from_numpy(sub), torch.from_numpy(task))
+            chunk, goal = self.net.heads(torch.from_numpy(self.normalized(raw)), torch.from_numpy(sub), torch.from_numpy(task))
         actions = to_chunk(chunk[0].numpy(), self.norm, request, self.horizon)
         parts = self.goal_parts(request)
         if not parts:
@@ -144,7 +152,7 @@ class LearnedActor:
         from learning.features import anchor_offset
 
         goal_now = goal[0].numpy() * self.norm["g_std"] + self.norm["g_mean"]
-        anchor = anchor_offset(x * self.norm["f_std"] + self.norm["f_mean"])[0]
+        anchor = anchor_offset(raw)[0]
         if "arm" in parts:
             actions[:, :6] = self.controller.arm_chunk(request.observation, goal_now, anchor, len(actions))
         if "fingers" in parts:

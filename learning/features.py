@@ -138,7 +138,8 @@ def anchor_offset(feats: np.ndarray) -> np.ndarray:
     names one (``carry brick to pedestal``: the pedestal), else its object, else zeros."""
     base = feats.shape[1] - 2 * SLOT - EXTRA
     o, t = feats[:, base : base + SLOT], feats[:, base + SLOT : base + 2 * SLOT]
-    # the presence flags are 0 or 1, read with a margin: features de-normalized in float32 come back a few ulp off
+    # the presence flags are 0 or 1, read with a margin: rows that went through a float32 normalization and back
+    # come back a few ulp off (the actors read their anchor from the raw rows)
     return np.where(t[:, 14:15] > 0.5, t[:, 0:3], np.where(o[:, 14:15] > 0.5, o[:, 0:3], 0.0))
 
 

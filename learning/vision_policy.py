@@ -297,8 +297,10 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
     lookahead = int(learner.get("waypoint") or 0)
-    anchors = np.stack([F.anchor_offset(f) for f in feats_by_copy])  # each copy's: its goal is relative to its estimate
-    goals = goal_targets(ds, s.segment_end, train_rows, lambda rows: anchors[0, rows], lookahead) if lookahead else None
+    goals = anchors = None
+    if lookahead:  # each copy's goal is relative to its own estimate
+        anchors = np.stack([F.anchor_offset(f) for f in feats_by_copy])
+        goals = goal_targets(ds, s.segment_end, train_rows, lambda rows: anchors[0, rows], lookahead)
     del feats_by_copy
     torch.manual_seed(seed)
     dims = {k: int(learner[k]) for k in ("hidden", "layers", "text_dim")}
@@ -325,7 +327,7 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         r = torch.from_numpy(rows)
         chunk, goal = net.heads(feats_t[torch.from_numpy(copy), r], sub_t[r], task_t[r])
         loss = masked_l1(chunk, labels, mask)
-        return loss if goals is None else loss + goal_l1(goal, goals, rows, anchors[copy, rows])
+        return loss if goals is None or anchors is None else loss + goal_l1(goal, goals, rows, anchors[copy, rows])
 
     norm: dict[str, Any] = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     if goals is not None:
@@ -407,7 +409,6 @@ class VisionPolicyActor(LearnedActor):
             x = F.encode(seen, self.state_keys, obj, target, np.array([request.subgoal_index]), np.array([request.chunks_on_subgoal]))
         except KeyError as e:
             raise InfraFailure("actor_unavailable", f"vision policy: {e}") from None
-        x = ((x - self.norm["f_mean"]) / self.norm["f_std"]).astype(np.float32)
         actions = self.chunk(request, x, self.vocab.ids(text, 8)[None], self.vocab.ids(request.task, 8)[None])
         self.seconds.append(time.perf_counter() - t0)
         return actions
