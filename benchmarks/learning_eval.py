@@ -7,8 +7,9 @@
 Each episode is what ``esk run actor=learned actor.checkpoint=DIR task=T seed=S`` runs (rule scheduler, oracle
 verifier, template planner, no privileged state for the actor). Variants are config overrides (``VARIANTS``);
 calibrate on training seeds (``--start 0``: seeds < 100000 were collected for training) and report on 100000+.
-Writes a markdown table (per task, per variant: successes, median env steps, agent failures by code, chunks,
-actor ms per chunk, wall s) and a JSON file next to it, rewritten after every task so figures arrive as they come.
+Writes a markdown table (per task, per variant: successes, median env steps, agent failures by code and by the verb
+of the subgoal they struck on, chunks, actor ms per chunk, wall s) and a JSON file next to it, rewritten after every
+task so figures arrive as they come.
 """
 
 from __future__ import annotations
@@ -99,8 +100,10 @@ def run_task(checkpoint: str, task: str, variant: str, seeds: range, extra: list
     chunks = sum(r["chunks"] for r in rows)
     actor_s = sum(r["time_s"].get("actor", 0.0) for r in rows)
     fails: Counter[str] = Counter()
+    where: Counter[str] = Counter()
     for r in rows:
         fails.update(r.get("failures_by_code", {}))
+        where.update(r.get("failures_by_verb", {}))
     return {
         "task": task,
         "variant": variant,
@@ -112,8 +115,13 @@ def run_task(checkpoint: str, task: str, variant: str, seeds: range, extra: list
         "chunks": chunks,
         "actor_ms_per_chunk": round(1000 * actor_s / max(chunks, 1), 2),
         "failures": dict(fails.most_common(4)),
+        "failures_by_verb": dict(where.most_common(4)),
         "wall_s": round(wall, 1),
     }
+
+
+def _counts(counts: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in counts.items()) or "-"
 
 
 def write(results: list[dict[str, Any]], out: Path, header: str) -> None:
@@ -122,14 +130,14 @@ def write(results: list[dict[str, Any]], out: Path, header: str) -> None:
     lines = [
         header,
         "",
-        "| task | variant | success | seeds | median env steps (successes) | agent failures (top) | actor ms/chunk | wall s |",
-        "|---|---|---:|---|---:|---|---:|---:|",
+        "| task | variant | success | seeds | median env steps (successes) | agent failures (top) | on verb (top) | actor ms/chunk | wall s |",
+        "|---|---|---:|---|---:|---|---|---:|---:|",
     ]
     for r in results:
-        fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "-"
+        fails, where = _counts(r["failures"]), _counts(r.get("failures_by_verb", {}))
         lines.append(
             f"| {r['task']} | {r['variant']} | {r['successes']}/{r['episodes']} ({100 * r['successes'] / r['episodes']:.0f}%) | "
-            f"{r['seeds'][0]}–{r['seeds'][1]} | {r['median_steps_success']:.0f} | {fails} | {r['actor_ms_per_chunk']} | {r['wall_s']} |"
+            f"{r['seeds'][0]}–{r['seeds'][1]} | {r['median_steps_success']:.0f} | {fails} | {where} | {r['actor_ms_per_chunk']} | {r['wall_s']} |"
         )
     by_variant: dict[str, list[float]] = {}
     for r in results:

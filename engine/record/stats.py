@@ -16,7 +16,7 @@ from engine.runtime.events import (
     PhaseChanged,
     SkillRan,
 )
-from engine.types import Verification
+from engine.types import Subgoal, Verification
 
 
 class EpisodeStats:
@@ -29,6 +29,7 @@ class EpisodeStats:
         self.chunks = 0
         self.chunk_steps = 0
         self.failures: Counter[str] = Counter()
+        self.failures_by_verb: Counter[str] = Counter()  # "verb code": the verb of the subgoal active at the failure
         self.infra: Counter[str] = Counter()
         self.routes: Counter[str] = Counter()
         self.transitions: Counter[str] = Counter()  # "source>trigger>dest"
@@ -55,6 +56,9 @@ class EpisodeStats:
 
     def _failure(self, ev: FailureRecorded) -> None:
         (self.infra if ev.infra else self.failures)[ev.code] += 1
+        if not ev.infra:
+            verb = Subgoal.parse(ev.subgoal).verb if (ev.subgoal or "").strip() else "-"
+            self.failures_by_verb[f"{verb} {ev.code}"] += 1
 
     def _skill(self, ev: SkillRan) -> None:
         self.skills[f"{ev.skill}:{ev.status}"] += 1
@@ -86,6 +90,7 @@ class EpisodeStats:
             "infra_by_code": dict(self.infra),
             "agent_failures": sum(self.failures.values()),
             "failures_by_code": dict(self.failures),
+            "failures_by_verb": dict(self.failures_by_verb),
             "routes": dict(self.routes),
             "transitions": dict(self.transitions),
             "verdicts": dict(self.verdicts),

@@ -63,6 +63,7 @@ class Cell:
             "blocked": sum(r["blocked"] for r in rows),
             "blocked_by_code": _sum_counts(rows, "blocked_by_code"),
             "failures_by_code": _sum_counts(rows, "failures_by_code"),
+            "failures_by_verb": _sum_counts(rows, "failures_by_verb"),
             "infra_failures": sum(r["infra_failures"] for r in rows),
             "infra_by_code": _sum_counts(rows, "infra_by_code"),
             "verification_errors": sum(1 for r in rows if r.get("reason") == "finish" and not r["success"]),
@@ -200,7 +201,7 @@ def _totals(stats: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"episodes": sum(s["episodes"] for s in stats), "successes": sum(s["successes"] for s in stats)}
     for key in ("recoveries", "blocked", "infra_failures", "verification_errors", "scheduler_stuck"):
         out[key] = sum(s[key] for s in stats)
-    for key in ("blocked_by_code", "failures_by_code", "infra_by_code", "failures_by_subgoal"):
+    for key in ("blocked_by_code", "failures_by_code", "failures_by_verb", "infra_by_code", "failures_by_subgoal"):
         c: Counter[str] = Counter()
         for s in stats:
             c.update(s[key])
@@ -236,6 +237,12 @@ def to_markdown(report: dict[str, Any]) -> str:
             f"| {a} | {tot['episodes']} | {100 * tot['subgoal_progress']:.1f}% | {tot['recoveries']} | {tot['blocked']} | {tot['verification_errors']} | {tot['scheduler_stuck']} | "
             f"{tot['infra_failures']} | {_codes(tot['failures_by_code'])} | {_codes(tot['blocked_by_code'])} |"
         )
+    by_verb = {a: report["totals"][a].get("failures_by_verb") or {} for a in abl}
+    if any(by_verb.values()):  # where the agent failures struck: the verb of the subgoal active at each
+        lines += ["", "## Agent failures by verb (all tasks, most first)", "", "| ablation | failures |", "|---|---|"]
+        for a in abl:
+            top = dict(sorted(by_verb[a].items(), key=lambda kv: (-kv[1], kv[0]))[:8])
+            lines.append(f"| {a} | {_codes(top)} |")
     lines += [
         "",
         "## Time (s, summed over episodes)",

@@ -89,6 +89,11 @@ class Episode:
         if before:
             self.emit(Invalidated(self.state.step, cause=kind, stale=before))
 
+    def _active_subgoal(self) -> str | None:
+        """The text of the active subgoal (the ``subgoal`` role), if there is one."""
+        active = self.state.store.value(self._subgoal_kind) if self._subgoal_kind else None
+        return getattr(getattr(active, "subgoal", None), "text", None)
+
     # ------------------------------------------------------------ evidence
 
     def record_failure(self, failure: Failure) -> None:
@@ -106,6 +111,7 @@ class Episode:
                 route=failure.route,
                 message=failure.message,
                 evidence=failure.evidence,
+                subgoal=self._active_subgoal(),
             )
         )
 
@@ -170,8 +176,6 @@ class Episode:
             if executed:
                 state.store.world_changed(env.steps)
                 state.count_chunk()
-                active = state.store.value(self._subgoal_kind) if self._subgoal_kind else None
-                text = getattr(getattr(active, "subgoal", None), "text", None)
                 self.emit(
                     ChunkExecuted(
                         state.step,
@@ -179,7 +183,7 @@ class Episode:
                         horizon=chunk.horizon,
                         executed=executed,
                         env_steps=env.steps,
-                        subgoal=text,
+                        subgoal=self._active_subgoal(),
                         seconds=dt,
                     )
                 )

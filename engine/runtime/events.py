@@ -146,6 +146,7 @@ class FailureRecorded(Event):
     route: str | None = None
     message: str = ""
     evidence: dict[str, Any] = field(default_factory=dict)
+    subgoal: str | None = None  # the active subgoal's text when it was recorded
 
 
 @dataclass(slots=True)

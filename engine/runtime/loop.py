@@ -95,6 +95,7 @@ class EpisodeResult:
             "time_s": {k: round(v, 4) for k, v in sorted(self.timers.items())},
             "blocked_by_code": s["blocked_by_code"],
             "failures_by_code": s["failures_by_code"],
+            "failures_by_verb": s["failures_by_verb"],
             "infra_by_code": s["infra_by_code"],
             "routes": s["routes"],
             "verdicts": s["verdicts"],

@@ -126,6 +126,7 @@ def test_dropped_object_is_detected_and_regrasped() -> None:
     result = loop.run_episode(0, observers=[rec])
     assert result.success
     assert result.stats["failures_by_code"].get("object_dropped") == 1
+    assert result.stats["failures_by_verb"] == {"carry object_dropped": 1}  # where it struck
     assert result.stats["routes"].get("regrasp") == 1
     assert result.subgoals_total == 5 + 2  # approach and grasp inserted again before carry
 

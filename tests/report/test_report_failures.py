@@ -66,6 +66,7 @@ def _run(root: Path, task: str, outcomes: list[bool]) -> None:
                 "time_s": {"env": 0.3, "actor": 0.1, "engine": 0.05},
                 "blocked_by_code": {},
                 "failures_by_code": {} if ok else {"no_progress": 1},
+                "failures_by_verb": {} if ok else {"approach no_progress": 1},
                 "infra_by_code": {},
                 "trace": trace,
                 "failure": failure,
@@ -89,6 +90,11 @@ def test_markdown_lists_the_failing_seed_with_reason_subgoal_and_page(report_dir
         in md
     )
     assert (report_dir / "episodes" / "traces_episode_0001.html").is_file()
+
+
+def test_markdown_counts_the_agent_failures_by_verb(report_dir: Path) -> None:
+    md = (report_dir / "report.md").read_text()
+    assert "## Agent failures by verb (all tasks, most first)" in md and "| full | approach no_progress 1 |" in md
 
 
 def test_index_lists_seed_outcome_reason_failures_first_and_escapes(report_dir: Path) -> None:
