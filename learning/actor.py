@@ -152,7 +152,7 @@ class LearnedActor:
         from learning.features import anchor_offset
 
         goal_now = goal[0].numpy() * self.norm["g_std"] + self.norm["g_mean"]
-        anchor = anchor_offset(raw)[0]
+        anchor = anchor_offset(raw, self.config.get("goal_frame", "pinch"))[0]
         if "arm" in parts:
             actions[:, :6] = self.controller.arm_chunk(request.observation, goal_now, anchor, len(actions))
         if "fingers" in parts:

@@ -133,14 +133,18 @@ def encode(
     return np.concatenate([state, o, t, extra], axis=1).astype(np.float32)
 
 
-def anchor_offset(feats: np.ndarray) -> np.ndarray:
+def anchor_offset(feats: np.ndarray, frame: str = "pinch") -> np.ndarray:
     """(N, 3) where the subgoal is about, relative to the pinch site, read back from feature rows: its target where it
-    names one (``carry brick to pedestal``: the pedestal), else its object, else zeros."""
+    names one (``carry brick to pedestal``: the pedestal), else its object, else zeros. With ``frame="object"``
+    (:data:`learning.goal.FRAMES`) a subgoal that names both (carry, lower: the object is in the hand) is about its
+    target relative to the object instead: the pinch goal then moves the object, not the hand, to where it goes."""
     base = feats.shape[1] - 2 * SLOT - EXTRA
     o, t = feats[:, base : base + SLOT], feats[:, base + SLOT : base + 2 * SLOT]
     # the presence flags are 0 or 1, read with a margin: rows that went through a float32 normalization and back
     # come back a few ulp off (the actors read their anchor from the raw rows)
-    return np.where(t[:, 14:15] > 0.5, t[:, 0:3], np.where(o[:, 14:15] > 0.5, o[:, 0:3], 0.0))
+    has_o, has_t = o[:, 14:15] > 0.5, t[:, 14:15] > 0.5
+    target = t[:, 0:3] - o[:, 0:3] * has_o if frame == "object" else t[:, 0:3]
+    return np.where(has_t, target, np.where(has_o, o[:, 0:3], 0.0))
 
 
 def feature_dim(state_dim: int) -> int:

@@ -13,6 +13,12 @@ Label of a frame, never past the last frame of the frame's subgoal segment:
   demonstrations hold both (the expert turns the wrist the shorter way): a label with the sign would make the
   regression average a quarter turn left with a quarter turn right. The goal takes the sign nearer the hand's
   closing axis now;
+- with ``learner.goal_frame=object``, on a subgoal that names an object and a target (carry, lower: the object is
+  in the hand) the position is relative to the target *minus the object's offset from the pinch*: the label is then
+  where the held object goes relative to the target (for a rigid grip), and the deployed goal moves the hand by where
+  the object must go, whatever the grip's offset (the expert plans its carry the same way). With ``pinch`` (the
+  default) it is where the pinch goes, and a grip that holds the box a centimetre off the demonstrations' carries
+  that centimetre to the target;
 - the finger angles at the segment's end (the pre-shape an approach ends in), which the fingers are driven to
   as the expert drives them (:func:`policies.kinematics.finger_rates`). A squeeze is no angle to reach, so where
   the fingers grip the actor keeps the chunk's finger commands (``actor.goal_verbs``, :data:`GOAL_VERBS`).
@@ -30,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from engine import ConfigError
+
 #: The goal's label as this module writes it (``goal_version`` in a checkpoint's config): a checkpoint of another
 #: version would be read with the wrong anchor, so it is refused.
 VERSION = 2
@@ -45,9 +53,19 @@ GOAL_VERBS: dict[str, tuple[str, ...]] = {
     "descend": ("arm", "fingers"),
     **{verb: ("arm",) for verb in ("grasp", "lift", "carry", "lower")},
 }
+#: What the position of a goal is relative to (``learner.goal_frame``, :func:`learning.features.anchor_offset`).
+FRAMES = ("pinch", "object")
 PINCH_POS, PINCH_RMAT = "jaco_arm/jaco_hand/pinch_site_pos", "jaco_arm/jaco_hand/pinch_site_rmat"
 ARM_POS, ARM_VEL, FINGER_POS = "jaco_arm/joints_pos", "jaco_arm/joints_vel", "jaco_arm/jaco_hand/joints_pos"
 _UPPER = np.triu_indices(3)
+
+
+def goal_frame(learner: Mapping[str, Any]) -> str:
+    """``learner.goal_frame``, checked."""
+    frame = str(learner.get("goal_frame") or "pinch")
+    if frame not in FRAMES:
+        raise ConfigError("learner.goal_frame", f"{frame!r} is not one of {', '.join(FRAMES)}")
+    return frame
 
 
 def goal_labels(

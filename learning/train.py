@@ -124,7 +124,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     import torch
 
     from learning import features as F
-    from learning.goal import GOAL_DIM
+    from learning.goal import GOAL_DIM, goal_frame
     from learning.goal import VERSION as GOAL_VERSION
     from learning.lerobot import open_dataset
     from learning.model import ActorNet
@@ -150,9 +150,10 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
     lookahead = int(learner.get("waypoint") or 0)
+    frame = goal_frame(learner)
 
     def anchor_of(rows: np.ndarray) -> np.ndarray:
-        return F.anchor_offset(s.feats[rows])
+        return F.anchor_offset(s.feats[rows], frame)
 
     goals = goal_targets(ds, s.segment_end, train_rows, anchor_of, lookahead) if lookahead else None
     torch.manual_seed(seed)
@@ -175,7 +176,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
         "text_dim": int(learner["text_dim"]),
         "feat_dim": int(feats.shape[1]),
         "train_frames": len(train_rows),
-        **({"waypoint": lookahead, "goal_version": GOAL_VERSION} if lookahead else {}),  # absent: no goal (older runs resume)
+        **({"waypoint": lookahead, "goal_version": GOAL_VERSION, "goal_frame": frame} if lookahead else {}),  # absent: no goal
     }
     feats_t = torch.from_numpy(feats)
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
@@ -192,7 +193,7 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     if goals is not None:
         norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "waypoint"))
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "waypoint", "goal_frame"))
 
 
 @dataclass

@@ -14,7 +14,8 @@ Two stages, each trained on what it is given when deployed:
    ``learner.yaw_noise``; a share ``learner.outlier_fraction`` of the rows gets ``learner.outlier_noise``) so that
    it tolerates the larger errors of frames it has not seen: in closed loop, a lifted brick leaves the views the
    perception was trained on and its estimate drifts by centimetres. With ``learner.waypoint=K`` the head also
-   predicts the hand goal (:mod:`learning.goal`) relative to the estimate (each noisy copy's label relative to its own),
+   predicts the hand goal (:mod:`learning.goal`) relative to the estimate (each noisy copy's label relative to its own;
+   with ``learner.goal_frame=object``, on carry and lower, relative to the target's estimate minus the held object's),
    and the arm follows it on the goal verbs, as the features actor's does.
 
 The deployed actor's inputs are those of any vision actor: camera image(s), proprioception, subgoal text, its index
@@ -40,7 +41,7 @@ from engine import ConfigError, InfraFailure
 from learning import features as F
 from learning import vision as V
 from learning.actor import LearnedActor, actor_net, load_weights
-from learning.goal import GOAL_DIM
+from learning.goal import GOAL_DIM, goal_frame
 from learning.goal import VERSION as GOAL_VERSION
 from learning.lerobot import FEATURE_PREFIX, IMAGE_PREFIX
 from learning.train import Job, base_config, goal_l1, goal_targets, masked_l1, split_episodes, vocabulary
@@ -296,10 +297,10 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
     feats_t = torch.from_numpy(np.stack([((f - f_mean) / f_std).astype(np.float32) for f in feats_by_copy]))
     actions = ((s.actions - a_mean) / a_std).astype(np.float32)
     H, D = int(learner["chunk"]), actions.shape[1]
-    lookahead = int(learner.get("waypoint") or 0)
+    lookahead, frame = int(learner.get("waypoint") or 0), goal_frame(learner)
     goals = anchors = None
     if lookahead:  # each copy's goal is relative to its own estimate
-        anchors = np.stack([F.anchor_offset(f) for f in feats_by_copy])
+        anchors = np.stack([F.anchor_offset(f, frame) for f in feats_by_copy])
         goals = goal_targets(ds, s.segment_end, train_rows, lambda rows: anchors[0, rows], lookahead)
     del feats_by_copy
     torch.manual_seed(seed)
@@ -316,7 +317,7 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         "perception_xy_mm_median": err_mm,
         "memory": memory,
         "train_frames": len(train_rows),
-        **({"waypoint": lookahead, "goal_version": GOAL_VERSION} if lookahead else {}),
+        **({"waypoint": lookahead, "goal_version": GOAL_VERSION, "goal_frame": frame} if lookahead else {}),
     }
     sub_t, task_t = torch.from_numpy(s.subgoal_ids), torch.from_numpy(s.task_ids)
     pick = np.random.default_rng(seed + 4)
@@ -334,7 +335,7 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
     norm.update({f"{PREFIX}net.{k}": v.numpy() for k, v in perception.net.state_dict().items()})
     norm.update({f"{PREFIX}norm.{k}": v for k, v in perception.norm.items()})
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "perception", "waypoint"))
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "perception", "waypoint", "goal_frame"))
 
 
 class VisionPolicyActor(LearnedActor):

@@ -15,6 +15,7 @@ eval_every: 1000
 checkpoint_every: 2000
 threads: 1            # torch CPU threads (2 threads were 3.5x slower per step on a loaded 2-core machine)
 waypoint: 0           # K > 0: also predict the hand's pose K frames on, and drive the arm there (learning/goal.py)
+goal_frame: pinch     # pinch | object: on carry and lower, where the held object goes (relative to the target) instead
 conditioning: subgoal  # subgoal | task (the w/o Subtask ablation: the actor is told only the instruction)
 successes_only: true  # failed episodes stay in the dataset, flagged; train on successes
 relabelled: true      # DAgger episodes (esk collect collect.teacher=expert): train on the teacher's frames, whatever the outcome

@@ -75,6 +75,48 @@ def test_the_anchor_survives_the_actors_normalization_round_trip() -> None:
     )
 
 
+def test_an_object_frame_goal_is_where_the_held_object_goes_whatever_the_grip() -> None:
+    """``learner.goal_frame=object``: on ``carry box to zone`` the label is the held object's position K frames on
+    relative to the target, one label for two grips a centimetre apart that carry the box along one path, and the
+    deployed goal puts the hand where each grip needs it; a subgoal without a target keeps the pinch frame."""
+    from learning import features as F
+    from learning import goal as G
+
+    steps = np.linspace(0.0, 1.0, 20)[:, None]
+    box = np.array([-0.10, 0.0, 0.13]) + steps * np.array([0.20, 0.05, -0.05])  # where the box is carried
+    zone = np.array([0.12, 0.06, 0.0])
+    rmat = np.tile(np.eye(3).ravel(), (len(box), 1))
+    rows, ends = np.arange(len(box) - 4), np.full(len(box), len(box))
+    by_grip = []
+    for grip in (np.array([0.0, 0.0, -0.02]), np.array([0.01, 0.0, -0.02])):  # where the box sits below the pinch site
+        pinch = box - grip
+        hand = {G.PINCH_POS: pinch, G.PINCH_RMAT: rmat, G.FINGER_POS: np.zeros((len(box), 3))}
+        obs = {
+            G.PINCH_POS: pinch,
+            "box/position": box,
+            "box/orientation": np.tile([1.0, 0.0, 0.0, 0.0], (len(box), 1)),
+            "zone/center": np.tile(zone, (len(box), 1)),
+            "zone/half": np.full((len(box), 3), 0.03),
+        }
+        feats = F.encode(obs, [], "box", "zone", np.zeros(len(box)), np.zeros(len(box)))
+        anchor = F.anchor_offset(feats, "object").astype(np.float64)
+        np.testing.assert_allclose(F.anchor_offset(feats), zone - pinch, atol=1e-6)  # the pinch frame: the target
+        labels = G.goal_labels(hand, ends, rows, 4, anchor[rows])
+        np.testing.assert_allclose(labels[:, :3], box[rows + 4] - zone, atol=1e-6)  # where the box goes, from the zone
+        by_grip.append(labels)
+        for t in rows:  # deployed: the goal pose is the hand's pose that puts this box there with this grip
+            p, _ = G.goal_pose(labels[t].astype(np.float64), pinch[t], np.eye(3), anchor[t])
+            np.testing.assert_allclose(p, pinch[t + 4], atol=1e-6)
+    np.testing.assert_allclose(by_grip[0][:, :3], by_grip[1][:, :3], atol=1e-6)  # one label for either grip
+    only_object = F.encode({G.PINCH_POS: box[:1] + 0.02, "box/position": box[:1]}, [], "box", None, np.zeros(1), np.zeros(1))
+    np.testing.assert_allclose(F.anchor_offset(only_object, "object"), F.anchor_offset(only_object), atol=1e-9)
+    from engine import ConfigError
+
+    assert G.goal_frame({}) == "pinch" and G.goal_frame({"goal_frame": "object"}) == "object"
+    with pytest.raises(ConfigError, match="learner.goal_frame"):
+        G.goal_frame({"goal_frame": "box"})
+
+
 def test_the_controller_takes_the_hand_to_its_goal_reading_proprioception_only() -> None:
     from envs import make_env
     from learning.goal import GoalController
@@ -116,7 +158,7 @@ def test_a_goal_actor_trains_loads_and_runs_an_episode(dataset: Path, tmp_path: 
     with pytest.raises(ConfigError, match="kinematic model"):
         LearnedActor.load(ckpt)  # no env: nothing to drive the arm with
     config = json.loads((ckpt / "config.json").read_text())
-    assert config["goal_version"] == VERSION
+    assert config["goal_version"] == VERSION and config["goal_frame"] == "pinch"
     older = tmp_path / "older"
     shutil.copytree(ckpt, older)
     (older / "config.json").write_text(json.dumps({**config, "goal_version": 1}))

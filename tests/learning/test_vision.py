@@ -227,11 +227,12 @@ def test_a_vision_policy_with_a_hand_goal_drives_the_arm_there(
     from learning.actor import LearnedActor
     from learning.train import train
 
-    policy = {**POLICY, "waypoint": 16, "perception": str(vision_trained / "checkpoint")}
+    policy = {**POLICY, "waypoint": 16, "goal_frame": "object", "perception": str(vision_trained / "checkpoint")}
     train(policy, str(vision_dataset), tmp_path / "p", progress=False, log=lambda m: None)
     ckpt = tmp_path / "p" / "checkpoint"
     cfg = json.loads((ckpt / "config.json").read_text())
     assert cfg["kind"] == "vision_policy" and cfg["waypoint"] == 16 and cfg["goal_version"] == G.VERSION
+    assert cfg["goal_frame"] == "object"  # what the deployed actor anchors its goals with
     with pytest.raises(ConfigError, match="kinematic model"):
         LearnedActor.load(ckpt)  # no env: nothing to drive the arm with
     arm: list[np.ndarray] = []
