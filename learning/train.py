@@ -71,6 +71,7 @@ class Job:
     norm: dict[str, np.ndarray]  # tensors saved beside the weights (``norm.*``)
     resume_keys: tuple[str, ...]  # config fields a resumed run must share with the checkpoint
     eval_metrics: Callable[[np.ndarray], dict[str, float]] | None = None  # extra held-out figures (TensorBoard, metrics.json)
+    train_tasks: np.ndarray | None = None  # each training row's task (:func:`row_tasks`), for ``learner.balance=task``
 
 
 def split_episodes(ds: Any, learner: dict[str, Any], seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -81,6 +82,28 @@ def split_episodes(ds: Any, learner: dict[str, Any], seed: int) -> tuple[np.ndar
     perm = np.random.default_rng(seed).permutation(chosen)
     n_eval = max(1, round(len(chosen) * float(learner["eval_fraction"]))) if len(chosen) > 1 else 0
     return np.sort(perm[n_eval:]), np.sort(perm[:n_eval])
+
+
+def row_tasks(ds: Any, episode: np.ndarray) -> np.ndarray:
+    """The task of each row (an index into the dataset's sorted task names), from the rows' episode indices."""
+    ep = ds.episodes.to_pydict()
+    names = sorted(set(ep["task_name"]))
+    of = dict(zip(ep["episode_index"], (names.index(t) for t in ep["task_name"])))
+    return np.array([of[int(e)] for e in np.asarray(episode).tolist()], dtype=np.int64)
+
+
+def row_sampler(job: Job, learner: dict[str, Any]) -> Callable[[np.random.Generator, int], np.ndarray]:
+    """How a batch of training rows is drawn: uniformly (``learner.balance`` null), or with ``task`` each task an
+    equal share, its rows uniformly within it (a task of short episodes is otherwise a sliver of the samples)."""
+    rows, balance = job.train_rows, learner.get("balance")
+    if balance in (None, "none"):
+        return lambda rng, n: rows[rng.integers(0, len(rows), size=n)]
+    if balance != "task" or job.train_tasks is None:
+        raise ConfigError("learner.balance", f"{balance!r}: null (uniform over frames) or task (each task an equal share)")
+    counts = np.bincount(job.train_tasks)
+    cdf = np.cumsum(1.0 / counts[job.train_tasks])
+    cdf /= cdf[-1]
+    return lambda rng, n: rows[np.minimum(np.searchsorted(cdf, rng.random(n), side="right"), len(rows) - 1)]
 
 
 def vocabulary(ds: Any, names: Sequence[str] = ()) -> Any:
@@ -193,7 +216,16 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     if goals is not None:
         norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "waypoint", "goal_frame"))
+    return Job(
+        net,
+        loss_on,
+        train_rows,
+        eval_rows,
+        config,
+        norm,
+        ("feat_dim", "vocab", "dataset", "waypoint", "goal_frame"),
+        train_tasks=row_tasks(ds, s.episode[train_rows]),
+    )
 
 
 @dataclass
@@ -316,6 +348,7 @@ def fit(job: Job, learner: dict[str, Any], out: Path, seed: int, progress: bool 
 
     tb = SummaryWriter(str(out / "tb"))
     bs = int(learner["batch_size"])
+    draw = row_sampler(job, learner)
     extra: dict[str, float] = {}
 
     def evaluate() -> float:
@@ -366,7 +399,7 @@ def fit(job: Job, learner: dict[str, Any], out: Path, seed: int, progress: bool 
         job_bar = bar.add_task("train", total=steps, completed=step, info="")
         running = []
         while step < steps:
-            rows = train_rows[rng.integers(0, len(train_rows), size=bs)]
+            rows = draw(rng, bs)
             loss = job.loss_on(rows, True)
             opt.zero_grad(set_to_none=True)
             loss.backward()

@@ -44,7 +44,7 @@ from learning.actor import LearnedActor, actor_net, load_weights
 from learning.goal import GOAL_DIM, goal_frame
 from learning.goal import VERSION as GOAL_VERSION
 from learning.lerobot import FEATURE_PREFIX, IMAGE_PREFIX
-from learning.train import Job, base_config, goal_l1, goal_targets, masked_l1, split_episodes, vocabulary
+from learning.train import Job, base_config, goal_l1, goal_targets, masked_l1, row_tasks, split_episodes, vocabulary
 
 PREFIX = "perception."
 
@@ -335,7 +335,16 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
     norm.update({f"{PREFIX}net.{k}": v.numpy() for k, v in perception.net.state_dict().items()})
     norm.update({f"{PREFIX}norm.{k}": v for k, v in perception.norm.items()})
-    return Job(net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "perception", "waypoint", "goal_frame"))
+    return Job(
+        net,
+        loss_on,
+        train_rows,
+        eval_rows,
+        config,
+        norm,
+        ("feat_dim", "vocab", "dataset", "perception", "waypoint", "goal_frame"),
+        train_tasks=row_tasks(ds, s.episode[train_rows]),
+    )
 
 
 class VisionPolicyActor(LearnedActor):

@@ -26,7 +26,7 @@ from engine import ConfigError
 from learning import features as F
 from learning import vision as V
 from learning.lerobot import FEATURE_PREFIX, IMAGE_PREFIX, PRIVILEGED_PREFIX, LeRobotDataset
-from learning.train import Job, base_config, masked_l1, split_episodes, vocabulary
+from learning.train import Job, base_config, masked_l1, row_tasks, split_episodes, vocabulary
 
 
 def cameras_of(ds: LeRobotDataset, learner: dict[str, Any]) -> list[str]:
@@ -366,5 +366,13 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         "norm.x_std": x_std,
     }
     return Job(
-        net, loss_on, train_rows, eval_rows, config, norm, ("feat_dim", "vocab", "dataset", "crop", "cameras", "query"), eval_metrics
+        net,
+        loss_on,
+        train_rows,
+        eval_rows,
+        config,
+        norm,
+        ("feat_dim", "vocab", "dataset", "crop", "cameras", "query"),
+        eval_metrics,
+        train_tasks=row_tasks(ds, s.episode[train_rows]),
     )

@@ -21,4 +21,5 @@ successes_only: true  # failed episodes stay in the dataset, flagged; train on s
 relabelled: true      # DAgger episodes (esk collect collect.teacher=expert): train on the teacher's frames, whatever the outcome
 tasks: null           # a list of task names to keep, or null for all
 episodes_per_task: null  # cap (data scaling: 50 / 200 / 500)
+balance: null         # null: batches drawn uniformly over the training frames; task: each task an equal share
 resume: true          # a rerun in the same dir continues from its checkpoint

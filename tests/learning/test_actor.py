@@ -194,3 +194,27 @@ def test_resuming_into_a_run_of_another_model_is_a_config_error(dataset: Path, t
         train({**tiny, "steps": 8}, str(dataset), out, progress=False, log=lambda m: None)
     metrics = train({**tiny, "steps": 4}, str(dataset), out, progress=False, log=lambda m: None)  # the same model resumes
     assert metrics["steps"] == 4 and metrics["steps_this_run"] == 0
+
+
+def test_balance_task_gives_each_task_an_equal_share_of_the_batches(dataset: Path, tmp_path: Path, tiny: dict[str, Any]) -> None:
+    """learner.balance=task: a task of short episodes gets as many samples as one of long episodes; null draws the
+    frames uniformly; anything else is refused, naming the key. A features actor trains with it."""
+    from engine import ConfigError
+    from learning.lerobot import open_dataset
+    from learning.train import Job, row_sampler, row_tasks, train
+
+    rows = np.arange(1000)
+    tasks = (rows >= 900).astype(np.int64)  # task 1: a tenth of the frames
+    job = Job(None, lambda r, t: None, rows, rows[:0], {}, {}, (), train_tasks=tasks)
+    rng = np.random.default_rng(0)
+    balanced = row_sampler(job, {"balance": "task"})(rng, 20000)
+    uniform = row_sampler(job, {"balance": None})(rng, 20000)
+    assert abs((balanced >= 900).mean() - 0.5) < 0.02 and abs((uniform >= 900).mean() - 0.1) < 0.01
+    assert len(np.unique(balanced[balanced < 900])) > 850  # within a task, every row is drawn
+    with pytest.raises(ConfigError, match="learner.balance"):
+        row_sampler(job, {"balance": "episode"})
+    ds = open_dataset(dataset)
+    episode = ds.frames.column("episode_index").to_numpy()
+    assert (row_tasks(ds, episode) == 0).all()  # one task (lift_brick)
+    metrics = train({**tiny, "steps": 3, "balance": "task"}, str(dataset), tmp_path / "t", progress=False, log=lambda m: None)
+    assert np.isfinite(metrics["eval_loss"])
