@@ -216,16 +216,8 @@ def features_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job
     norm = {"norm.f_mean": f_mean, "norm.f_std": f_std, "norm.a_mean": a_mean, "norm.a_std": a_std}
     if goals is not None:
         norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
-    return Job(
-        net,
-        loss_on,
-        train_rows,
-        eval_rows,
-        config,
-        norm,
-        ("feat_dim", "vocab", "dataset", "waypoint", "goal_frame"),
-        train_tasks=row_tasks(ds, s.episode[train_rows]),
-    )
+    resume_keys = ("feat_dim", "vocab", "dataset", "waypoint", "goal_frame")
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, resume_keys, train_tasks=row_tasks(ds, s.episode[train_rows]))
 
 
 @dataclass

@@ -335,16 +335,8 @@ def vision_policy_job(learner: dict[str, Any], data: str, seed: int, log: Any) -
         norm.update({"norm.g_mean": goals.mean, "norm.g_std": goals.std})
     norm.update({f"{PREFIX}net.{k}": v.numpy() for k, v in perception.net.state_dict().items()})
     norm.update({f"{PREFIX}norm.{k}": v for k, v in perception.norm.items()})
-    return Job(
-        net,
-        loss_on,
-        train_rows,
-        eval_rows,
-        config,
-        norm,
-        ("feat_dim", "vocab", "dataset", "perception", "waypoint", "goal_frame"),
-        train_tasks=row_tasks(ds, s.episode[train_rows]),
-    )
+    resume_keys = ("feat_dim", "vocab", "dataset", "perception", "waypoint", "goal_frame")
+    return Job(net, loss_on, train_rows, eval_rows, config, norm, resume_keys, train_tasks=row_tasks(ds, s.episode[train_rows]))
 
 
 class VisionPolicyActor(LearnedActor):

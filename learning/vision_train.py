@@ -365,14 +365,7 @@ def vision_job(learner: dict[str, Any], data: str, seed: int, log: Any) -> Job:
         "norm.x_mean": x_mean,
         "norm.x_std": x_std,
     }
+    resume_keys = ("feat_dim", "vocab", "dataset", "crop", "cameras", "query")
     return Job(
-        net,
-        loss_on,
-        train_rows,
-        eval_rows,
-        config,
-        norm,
-        ("feat_dim", "vocab", "dataset", "crop", "cameras", "query"),
-        eval_metrics,
-        train_tasks=row_tasks(ds, s.episode[train_rows]),
+        net, loss_on, train_rows, eval_rows, config, norm, resume_keys, eval_metrics, train_tasks=row_tasks(ds, s.episode[train_rows])
     )
