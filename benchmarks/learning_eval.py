@@ -58,6 +58,9 @@ VARIANTS: dict[str, list[str]] = {
     "skip4_tol_wide": SKIP4_TOL_WIDE,
     # the same, and a missed grasp re-approaches (regrasp: approach..grasp again) instead of closing again in place
     "skip4_tol_wide_regrasp": [*SKIP4_TOL_WIDE, "+loop.skills.recover.params.strategies.grasp_failed=regrasp"],
+    # the same, and a box released off its target is picked up again (approach..lower, then release) instead of
+    # released again where it lies (the default's retry of a misplaced release cannot move the box)
+    "skip4_tol_wide_replace": [*SKIP4_TOL_WIDE, "+loop.skills.recover.params.strategies.misplaced=regrasp"],
     # skip4_tol_wide with 6 chunks per subgoal; with half-length chunks and 8 per subgoal (same steps, verified twice as
     # often); with a spent budget retried from scratch instead of skipped
     "skip6_tol_wide": [SKIP, chunks(6), *TOL_WIDE],
