@@ -87,9 +87,10 @@ def split_episodes(ds: Any, learner: dict[str, Any], seed: int) -> tuple[np.ndar
 def row_tasks(ds: Any, episode: np.ndarray) -> np.ndarray:
     """The task of each row (an index into the dataset's sorted task names), from the rows' episode indices."""
     ep = ds.episodes.to_pydict()
-    names = sorted(set(ep["task_name"]))
-    of = dict(zip(ep["episode_index"], (names.index(t) for t in ep["task_name"])))
-    return np.array([of[int(e)] for e in np.asarray(episode).tolist()], dtype=np.int64)
+    index = np.unique(np.asarray(ep["task_name"], dtype=str), return_inverse=True)[1]
+    of = np.zeros(max(ep["episode_index"], default=-1) + 1, dtype=np.int64)
+    of[np.asarray(ep["episode_index"], dtype=np.int64)] = index
+    return of[np.asarray(episode, dtype=np.int64)]
 
 
 def row_sampler(job: Job, learner: dict[str, Any]) -> Callable[[np.random.Generator, int], np.ndarray]:
